@@ -1,0 +1,27 @@
+# Jupyter Book 1.x configuration. Build: `make book` (see README.md).
+title: "acbook: actor-critic methods, executed"
+author: the acbook authors
+copyright: "2026"
+only_build_toc_files: true
+exclude_patterns: [.venv, _build, results, tests, specs, docs, benchmarks, README.md, "**.ipynb_checkpoints"]
+
+execute:
+  execute_notebooks: force      # every build re-executes every chapter: no stale outputs
+  timeout: 900
+  allow_errors: false
+  stderr_output: remove-warn    # stray library warnings (e.g. MuJoCo's settotalmass) stay out of the pages
+
+parse:
+  myst_enable_extensions: [amsmath, dollarmath, colon_fence, deflist, substitution]
+
+html:
+  use_repository_button: false
+  home_page_in_navbar: true
+
+sphinx:
+  config:
+    nb_execution_raise_on_error: true
+    nb_execution_show_tb: true
+    nb_merge_streams: true
+    html_show_copyright: false
+    suppress_warnings: ["mystnb.unknown_mime_type"]
