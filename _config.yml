@@ -3,7 +3,7 @@ title: "acbook: actor-critic methods, executed"
 author: the acbook authors
 copyright: "2026"
 only_build_toc_files: true
-exclude_patterns: [.venv, _build, results, tests, specs, docs, benchmarks, README.md, "**.ipynb_checkpoints"]
+exclude_patterns: [".*", "**/.*", .venv, _build, results, tests, specs, docs, benchmarks, README.md, "**.ipynb_checkpoints"]
 
 execute:
   execute_notebooks: force      # every build re-executes every chapter: no stale outputs
