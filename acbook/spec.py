@@ -1,0 +1,523 @@
+"""Declarative experiment specs: a YAML file becomes a validated, hashable `Spec`.
+
+A spec file holds one experiment (env, algo, network, train, eval, seeds) plus named
+`profiles` (budgets: smoke, short, full) and `variants` (ablations), both given as
+dotted-path overrides. `resolve` applies a profile, then a variant, and validates again.
+Every problem is reported at once, each with its dotted path. See specs/README.md.
+
+Numbers: YAML 1.1 (PyYAML) reads `1e5` and `3e-4` as *strings*. Numeric fields accept such
+numeric strings and convert them, so `total_steps: 1e5` means 100000; the resolved spec.yaml
+written next to the results always holds plain numbers.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import json
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    Strict,
+    ValidationError,
+    field_validator,
+)
+from pydantic_core import PydanticCustomError
+
+REQUIRED_PROFILES = ("smoke", "short", "full")
+BASELINE = "baseline"
+# Top-level keys a profile or variant may not override: they name the experiment itself.
+_NOT_OVERRIDABLE = ("id", "profiles", "variants", "report")
+
+
+class SpecError(Exception):
+    """A spec is invalid. `errors` is a list of `(dotted_path, message)`, all reported at once."""
+
+    def __init__(self, errors: list[tuple[str, str]], source: str | None = None):
+        self.errors = list(errors)
+        self.source = source
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = f" in {self.source}" if self.source else ""
+        n = len(self.errors)
+        lines = [f"{n} error{'s' if n != 1 else ''}{where}:"]
+        lines += [f"  {path or '<top level>'}: {msg}" for path, msg in self.errors]
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------
+# Numeric fields: strict (no bools, no "abc"), but numeric strings such as "1e5" convert.
+
+_NUMERIC_STR = re.compile(r"^[-+]?(\d[\d_]*(\.\d*)?|\.\d+)([eE][-+]?\d+)?$")
+
+
+def _number_from_str(v: Any) -> Any:
+    if isinstance(v, str) and _NUMERIC_STR.match(v.strip()):
+        return float(v.strip().replace("_", ""))
+    return v
+
+
+def _to_int(v: Any) -> Any:
+    v = _number_from_str(v)
+    if isinstance(v, float) and math.isfinite(v) and v.is_integer():
+        return int(v)
+    return v
+
+
+def _to_float(v: Any) -> Any:
+    v = _number_from_str(v)
+    if isinstance(v, int) and not isinstance(v, bool):
+        return float(v)
+    return v
+
+
+Int = Annotated[int, Strict(), BeforeValidator(_to_int)]
+Float = Annotated[float, Strict(), BeforeValidator(_to_float)]
+Bool = Annotated[bool, Strict()]
+PosInt = Annotated[Int, Field(gt=0)]
+NonNegInt = Annotated[Int, Field(ge=0)]
+PosFloat = Annotated[Float, Field(gt=0)]
+NonNegFloat = Annotated[Float, Field(ge=0)]
+UnitFloat = Annotated[Float, Field(ge=0, le=1)]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class EnvSpec(_Section):
+    id: str                                  # a gymnasium id, e.g. CartPole-v1
+    num_envs: PosInt = 8                     # parallel environments
+    vectorization: Literal["sync", "async"] = "sync"
+    normalize_obs: Bool = False              # gymnasium NormalizeObservation
+    normalize_reward: Bool = False           # gymnasium NormalizeReward
+    max_episode_steps: PosInt | None = None  # TimeLimit override (None keeps the env's own)
+
+    @field_validator("id")
+    @classmethod
+    def _known_env(cls, v: str) -> str:
+        import gymnasium
+
+        if v not in gymnasium.registry:
+            close = difflib.get_close_matches(v, list(gymnasium.registry), n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise PydanticCustomError("acbook", "unknown environment id {v}{hint}",
+                                      {"v": repr(v), "hint": hint})
+        return v
+
+
+class ActorCriticAlgo(_Section):
+    """One-step / n-step actor-critic with optional GAE. See chapters 5 to 8."""
+
+    name: Literal["actor_critic"]
+    gamma: UnitFloat = 0.99                  # γ, discount factor
+    rollout_steps: PosInt = 5                # steps per env per update
+    nstep: PosInt = 5                        # n of the critic's n-step targets
+    advantage: Literal["td", "gae"] = "td"   # one-step TD error or GAE(λ)
+    lam: UnitFloat = 0.95                    # λ of GAE (used when advantage = gae)
+    actor_lr: PosFloat = 1e-3
+    critic_lr: PosFloat = 3e-3
+    critic_updates: PosInt = 1               # critic gradient steps per update
+    use_baseline: Bool = True                # False: advantages are n-step returns (REINFORCE-style)
+    entropy_coef: NonNegFloat = 0.0
+    max_grad_norm: PosFloat | None = 0.5     # None: no clipping
+
+
+# Algorithms by `name`; ppo and sac join this union.
+AlgoSpec = Annotated[Union[ActorCriticAlgo], Field(discriminator="name")]
+ALGOS: dict[str, type[_Section]] = {"actor_critic": ActorCriticAlgo}
+
+
+class NetworkSpec(_Section):
+    hidden: Annotated[list[PosInt], Field(min_length=1)] = [64, 64]
+    activation: Literal["tanh", "relu"] = "tanh"
+    shared: Bool = False                     # one backbone, two heads
+    init: Literal["orthogonal", "default"] = "orthogonal"
+    log_std_init: Float = 0.0                # continuous actions only
+
+
+class TrainSpec(_Section):
+    total_steps: PosInt                      # env steps, all envs together
+    checkpoint_every: PosInt = 50            # updates
+    log_every: PosInt = 10                   # updates (one updates.csv row each)
+
+
+class EvalSpec(_Section):
+    every_steps: PosInt = 10_000             # env steps between evaluations
+    episodes: PosInt = 5
+    deterministic: Bool = True
+
+
+_ID = Annotated[str, Field(pattern=r"^[a-z0-9-]+$")]
+
+
+class Spec(_Section):
+    """One fully resolved experiment: what `ActorCritic(spec, seed)` receives."""
+
+    id: _ID                                  # results go to results/<id>/
+    description: str = ""
+    env: EnvSpec
+    algo: AlgoSpec
+    network: NetworkSpec = NetworkSpec()
+    train: TrainSpec
+    eval: EvalSpec = EvalSpec()
+    seeds: Annotated[list[NonNegInt], Field(min_length=1)]
+
+    @field_validator("seeds")
+    @classmethod
+    def _unique_seeds(cls, v: list[int]) -> list[int]:
+        dup = sorted({s for s in v if v.count(s) > 1})
+        if dup:
+            raise PydanticCustomError("acbook", "seeds must be unique; repeated: {dup}",
+                                      {"dup": ", ".join(map(str, dup))})
+        return v
+
+    def content_hash(self) -> str:
+        """sha256 of the canonical JSON of everything that shapes one seed's run.
+
+        `description` (prose) and `seeds` (each seed is its own run directory) are left out,
+        so editing the prose or adding seeds does not invalidate existing results.
+        """
+        data = self.model_dump(mode="json", exclude={"description", "seeds"})
+        canon = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return hashlib.sha256(canon.encode()).hexdigest()
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
+
+
+_NAME = r"^[a-z0-9][a-z0-9_-]*$"
+Overrides = dict[str, Any]
+
+
+class SpecFile(Spec):
+    """A spec file as written: the base experiment plus its profiles and variants."""
+
+    profiles: dict[Annotated[str, Field(pattern=_NAME)], Overrides]
+    variants: dict[Annotated[str, Field(pattern=_NAME)], Overrides] = {}
+    report: str | None = None                # jupytext .md or .ipynb, relative to the project root
+
+    _raw: dict = PrivateAttr(default_factory=dict)
+    _source: str | None = PrivateAttr(default=None)
+
+    @field_validator("profiles")
+    @classmethod
+    def _required_profiles(cls, v: dict) -> dict:
+        missing = [p for p in REQUIRED_PROFILES if p not in v]
+        if missing:
+            raise PydanticCustomError("acbook", "missing required profile(s): {m} (smoke, short and full are required)",
+                                      {"m": ", ".join(missing)})
+        return v
+
+    @field_validator("variants")
+    @classmethod
+    def _no_baseline(cls, v: dict) -> dict:
+        if BASELINE in v:
+            raise PydanticCustomError("acbook", "'baseline' is implicit (the spec without overrides); use another name", {})
+        return v
+
+    @field_validator("report")
+    @classmethod
+    def _report_kind(cls, v: str | None) -> str | None:
+        if v is not None and Path(v).suffix not in (".md", ".ipynb"):
+            raise PydanticCustomError("acbook", "report must be a jupytext .md or an .ipynb file, got {v}", {"v": repr(v)})
+        return v
+
+    @property
+    def source(self) -> str | None:
+        return self._source
+
+    def variant_names(self) -> list[str]:
+        return [BASELINE, *self.variants]
+
+
+# ----------------------------------------------------------------------------------------
+# YAML loading: duplicate keys are an error (PyYAML would silently keep the last one).
+
+class _Loader(yaml.SafeLoader):
+    pass
+
+
+def _construct_mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: dict = {}
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen[key] = loader.construct_object(value_node, deep=deep)
+    return seen
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _parse_yaml(text: str, source: str | None) -> dict:
+    try:
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(e, "problem", None) or str(e)
+        raise SpecError([("", f"YAML syntax error{at}: {problem}")], source) from None
+    if data is None:
+        raise SpecError([("", "the file is empty; a spec needs id, env, algo, train, seeds and profiles")], source)
+    if not isinstance(data, dict):
+        raise SpecError([("", f"the top level must be a mapping of sections (id, env, algo, ...), "
+                              f"got {_kind(data)}")], source)
+    return data
+
+
+# ----------------------------------------------------------------------------------------
+# Pydantic errors -> (dotted path, short message)
+
+def _kind(v: Any) -> str:
+    names = {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean",
+             int: "an integer", float: "a number", type(None): "null"}
+    return names.get(type(v), type(v).__name__)
+
+
+def _show(v: Any) -> str:
+    if isinstance(v, (dict, list)):
+        return _kind(v)
+    if isinstance(v, str) and not _NUMERIC_STR.match(v.strip()):
+        return repr(v)
+    if isinstance(v, str):
+        return f"the string {v!r}"
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v)
+
+
+def _strip_tags(loc: tuple) -> tuple:
+    """Drop the discriminator tag pydantic inserts: ('algo', 'actor_critic', 'gamma')."""
+    if len(loc) >= 2 and loc[0] == "algo" and loc[1] in ALGOS:
+        return (loc[0], *loc[2:])
+    return loc
+
+
+def _model_at(root: type[BaseModel], path: tuple, data: dict) -> type[BaseModel] | None:
+    """The pydantic model describing the mapping at `path` (None if it is not a section)."""
+    model: type[BaseModel] | None = root
+    node: Any = data
+    for part in path:
+        if model is None or part not in model.model_fields:
+            return None
+        node = node.get(part) if isinstance(node, dict) else None
+        if part == "algo":
+            name = node.get("name") if isinstance(node, dict) else None
+            model = ALGOS.get(name)
+        else:
+            ann = model.model_fields[part].annotation
+            model = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+    return model
+
+
+def _unknown_key(root: type[BaseModel], loc: tuple, data: dict) -> str:
+    key = loc[-1]
+    model = _model_at(root, loc[:-1], data)
+    valid = list(model.model_fields) if model else []
+    valid = [k for k in valid if not k.startswith("_")]
+    close = difflib.get_close_matches(str(key), valid, n=1, cutoff=0.5)
+    hint = f" (did you mean {close[0]!r}?)" if close else (f"; valid keys: {', '.join(valid)}" if valid else "")
+    return f"unknown key {key!r}{hint}"
+
+
+def _raw_at(data: Any, loc: tuple, default: Any) -> Any:
+    """The value as written in the file (pydantic reports it after our numeric conversion)."""
+    node = data
+    for part in loc:
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            node = node[part]
+        else:
+            return default
+    return node
+
+
+def _message(err: dict, root: type[BaseModel], loc: tuple, data: dict) -> str:
+    t, ctx = err["type"], err.get("ctx", {})
+    v = _raw_at(data, loc, err.get("input"))
+    if t == "extra_forbidden":
+        return _unknown_key(root, loc, data)
+    if t == "missing":
+        if loc == ("algo", "name"):
+            return f"required key missing; known algorithms: {', '.join(ALGOS)}"
+        return "required key missing"
+    if t in ("union_tag_invalid", "union_tag_not_found"):
+        if t == "union_tag_not_found" and isinstance(v, dict):
+            return f"algo.name is missing; known algorithms: {', '.join(ALGOS)}"
+        if not isinstance(v, dict):
+            return f"expected a mapping, got {_show(v)}"
+        return f"unknown algorithm {ctx.get('tag')!r}; known: {', '.join(ALGOS)}"
+    if t in ("int_type", "int_parsing", "int_from_float"):
+        return f"expected an integer, got {_show(v)}"
+    if t in ("float_type", "float_parsing", "finite_number"):
+        return f"expected a number, got {_show(v)}"
+    if t in ("bool_type", "bool_parsing"):
+        return f"expected true or false, got {_show(v)}"
+    if t == "string_type":
+        return f"expected a string, got {_show(v)}"
+    if t in ("list_type", "tuple_type"):
+        return f"expected a list, got {_show(v)}"
+    if t in ("dict_type", "model_type", "model_attributes_type"):
+        return f"expected a mapping, got {_show(v)}"
+    bounds = {"greater_than": ("gt", ">"), "greater_than_equal": ("ge", ">="),
+              "less_than": ("lt", "<"), "less_than_equal": ("le", "<=")}
+    if t in bounds:
+        k, op = bounds[t]
+        return f"must be {op} {ctx[k]}, got {_show(v)}"
+    if t == "literal_error":
+        return f"must be one of {ctx.get('expected')}; got {_show(v)}"
+    if t == "too_short":
+        return f"must have at least {ctx.get('min_length')} item(s)"
+    if t == "string_pattern_mismatch":
+        if loc == ("id",):
+            return f"must be lowercase letters, digits and '-' (it names results/<id>/), got {_show(v)}"
+        return f"must match {ctx.get('pattern')}, got {_show(v)}"
+    if t == "acbook":
+        return err["msg"]
+    if t == "value_error":
+        return str(ctx.get("error", err["msg"]))
+    return err["msg"]
+
+
+def _translate(e: ValidationError, root: type[BaseModel], data: dict) -> list[tuple[str, str]]:
+    out = []
+    for err in e.errors():
+        loc = _strip_tags(tuple(err["loc"]))
+        # dict keys of profiles/variants are reported as '[key]' entries by pydantic
+        loc = tuple(p for p in loc if p != "[key]")
+        out.append((".".join(map(str, loc)), _message(err, root, loc, data)))
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# Public API
+
+def parse_spec(text: str, source: str | None = None) -> SpecFile:
+    """Parse and validate spec text (the base experiment; profiles and variants unresolved)."""
+    data = _parse_yaml(text, source)
+    try:
+        sf = SpecFile.model_validate(data)
+    except ValidationError as e:
+        raise SpecError(_translate(e, SpecFile, data), source) from None
+    errors: list[tuple[str, str]] = []
+    for section, table in (("profiles", sf.profiles), ("variants", sf.variants)):
+        for name, overrides in table.items():
+            _apply_overrides(copy.deepcopy(data), overrides, f"{section}.{name}", errors)
+    if errors:
+        raise SpecError(errors, source)
+    sf._raw = copy.deepcopy(data)
+    sf._source = source
+    return sf
+
+
+def load_spec(path: str | Path) -> SpecFile:
+    """Read a spec YAML file. Raises SpecError listing every problem with its dotted path."""
+    p = Path(path)
+    if not p.is_file():
+        raise SpecError([("", f"no such spec file: {p}")], str(p))
+    return parse_spec(p.read_text(), str(p))
+
+
+def _check_override_path(parts: list[str], data: dict) -> str | None:
+    """None if `parts` names a field of the schema, else the reason it does not."""
+    if parts[0] in _NOT_OVERRIDABLE:
+        return f"{parts[0]!r} cannot be overridden"
+    model: type[BaseModel] | None = Spec
+    for i, part in enumerate(parts):
+        if model is None:
+            return f"{'.'.join(parts[:i])!r} is a value, not a section"
+        if part not in model.model_fields:
+            valid = [".".join([*parts[:i], k]) for k in model.model_fields]
+            valid = [k for k in valid if k.split(".")[0] not in _NOT_OVERRIDABLE]
+            close = difflib.get_close_matches(".".join(parts[: i + 1]), valid, n=1, cutoff=0.5)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            return f"unknown key {'.'.join(parts[: i + 1])!r}{hint}"
+        model = _model_at(Spec, tuple(parts[: i + 1]), data)
+    return None
+
+
+def _apply_overrides(data: dict, overrides: dict, where: str, errors: list) -> set[str]:
+    applied = set()
+    for key, value in overrides.items():
+        if not isinstance(key, str) or not re.fullmatch(r"[A-Za-z0-9_]+(\.[A-Za-z0-9_]+)*", key):
+            errors.append((f"{where}.{key}", "an override key must be a dotted path such as 'algo.gamma'"))
+            continue
+        parts = key.split(".")
+        reason = _check_override_path(parts, data)
+        if reason:
+            errors.append((f"{where}.{key}", reason))
+            continue
+        node = data
+        for part in parts[:-1]:
+            if not isinstance(node.get(part), dict):
+                node[part] = {}
+            node = node[part]
+        node[parts[-1]] = copy.deepcopy(value)
+        applied.add(key)
+    return applied
+
+
+def resolve(spec_file: SpecFile, profile: str = "smoke", variant: str = BASELINE) -> Spec:
+    """Apply `profile`'s overrides, then `variant`'s, and validate the result."""
+    src = spec_file.source
+    unknown = []
+    if profile not in spec_file.profiles:
+        unknown.append(("profile", f"unknown profile {profile!r}; valid: {', '.join(spec_file.profiles)}"))
+    if variant != BASELINE and variant not in spec_file.variants:
+        unknown.append(("variant", f"unknown variant {variant!r}; valid: {', '.join(spec_file.variant_names())}"))
+    if unknown:
+        raise SpecError(unknown, src)
+
+    raw = spec_file._raw or spec_file.model_dump(mode="json", exclude_unset=True)
+    data = {k: copy.deepcopy(v) for k, v in raw.items() if k not in ("profiles", "variants", "report")}
+    errors: list[tuple[str, str]] = []
+    layers = [(f"profiles.{profile}", spec_file.profiles[profile])]
+    if variant != BASELINE:
+        layers.append((f"variants.{variant}", spec_file.variants[variant]))
+    owner: dict[str, str] = {}  # override path -> the layer that set it last
+    for where, overrides in layers:
+        for key in _apply_overrides(data, overrides, where, errors):
+            owner[key] = where
+    if errors:
+        raise SpecError(errors, src)
+    try:
+        return Spec.model_validate(data)
+    except ValidationError as e:
+        for path, msg in _translate(e, Spec, data):
+            hits = [k for k in owner if path == k or path.startswith(k + ".")]
+            if hits:
+                errors.append((f"{owner[hits[0]]}.{path}", msg))
+            else:
+                errors.append((path, f"{msg} (with profile {profile!r}, variant {variant!r})"))
+        raise SpecError(errors, src) from None
+
+
+def resolve_all(spec_file: SpecFile) -> dict[tuple[str, str], Spec]:
+    """Every profile x variant combination, resolved; all errors of all of them in one SpecError."""
+    out, errors = {}, []
+    for profile in spec_file.profiles:
+        for variant in spec_file.variant_names():
+            try:
+                out[(profile, variant)] = resolve(spec_file, profile, variant)
+            except SpecError as e:
+                errors += [err for err in e.errors if err not in errors]
+    if errors:
+        raise SpecError(errors, spec_file.source)
+    return out
