@@ -1,0 +1,189 @@
+"""Fitting a critic V̂_φ by regression. See chapter 4 (Monte Carlo) and chapter 5 (TD).
+
+Two loops, one loss, the mean squared error (1/B) Σ_i (V̂_φ(s_i) − y_i)²:
+
+- :func:`fit_value`: the targets ``y`` are fixed numbers (Monte Carlo returns): plain supervised
+  regression. A critic that can give each state its own value converges to the mean target of
+  each state, the implicit averaging of chapter 4.
+- :func:`td_fit`: the targets are TD(0) targets y = r + γ (1 − terminated) V̂_φ(s'), recomputed
+  from the current critic before every step and held fixed during it (no gradient through y).
+
+A critic is any module mapping a batch of states ``[B]`` (integer indices) to values ``[B]``:
+:class:`TabularValue` (one parameter per state, i.e. a linear critic on one-hot features) or
+:func:`one_hot_mlp`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+from torch import nn
+
+from acbook.nets import mlp
+from acbook.returns import td_targets
+
+__all__ = ["TabularValue", "one_hot_mlp", "FitHistory", "fit_value", "td_fit"]
+
+
+class TabularValue(nn.Module):
+    """V̂_φ(s) = φ[s], one parameter per state (a linear critic on one-hot features). See chapter 4."""
+
+    def __init__(self, n_states: int, init=0.0):
+        super().__init__()
+        if isinstance(n_states, bool) or not isinstance(n_states, int) or n_states < 1:
+            raise ValueError(f"TabularValue: n_states must be an integer >= 1, got {n_states!r}")
+        table = torch.zeros(n_states, dtype=torch.float64) + torch.as_tensor(init, dtype=torch.float64)
+        if table.shape != (n_states,):
+            raise ValueError(f"TabularValue: init must be a number or have shape [{n_states}], got {list(table.shape)}")
+        self.table = nn.Parameter(table)
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        return self.table[_states(states, self.table.shape[0])]
+
+
+class _OneHot(nn.Module):
+    def __init__(self, n_states: int):
+        super().__init__()
+        self.n_states = n_states
+
+    def forward(self, states):
+        s = _states(states, self.n_states)
+        return nn.functional.one_hot(s, self.n_states).to(torch.get_default_dtype())
+
+
+def one_hot_mlp(n_states: int, hidden=(32,), activation: str = "tanh") -> nn.Module:
+    """A small MLP critic on one-hot state features: states [B] -> values [B]. See chapter 4."""
+    if isinstance(n_states, bool) or not isinstance(n_states, int) or n_states < 1:
+        raise ValueError(f"one_hot_mlp: n_states must be an integer >= 1, got {n_states!r}")
+    return nn.Sequential(_OneHot(n_states), mlp(n_states, hidden, 1, activation=activation), nn.Flatten(0))
+
+
+class FitHistory(NamedTuple):
+    """What a fitting loop recorded: ``step`` [K], ``loss`` [K] and ``values`` [K, E], the critic's
+    values at the ``eval_states`` (E of them) after each recorded step (step 0: before training)."""
+
+    step: torch.Tensor
+    loss: torch.Tensor
+    values: torch.Tensor
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def _states(states, n_states: int | None = None) -> torch.Tensor:
+    s = torch.as_tensor(states)
+    if s.is_floating_point() or s.dtype == torch.bool:
+        raise ValueError(f"states must be integer state indices, got dtype {s.dtype}")
+    if n_states is not None and s.numel() and (int(s.min()) < 0 or int(s.max()) >= n_states):
+        raise ValueError(f"states must lie in [0, {n_states - 1}], got values in [{int(s.min())}, {int(s.max())}]")
+    return s.long()
+
+
+def _vector(x, name: str, n: int, dtype) -> torch.Tensor:
+    t = torch.as_tensor(x)
+    if t.shape != (n,):
+        raise ValueError(f"{name} must have shape [B] = [{n}] to match states, got {list(t.shape)}")
+    return t.to(dtype)
+
+
+def _optimizer(critic: nn.Module, optimizer: str, lr: float) -> torch.optim.Optimizer:
+    if not (isinstance(lr, (int, float)) and lr > 0):
+        raise ValueError(f"lr must be a number > 0, got {lr!r}")
+    if optimizer == "sgd":
+        return torch.optim.SGD(critic.parameters(), lr=lr)
+    if optimizer == "adam":
+        return torch.optim.Adam(critic.parameters(), lr=lr)
+    raise ValueError(f"optimizer must be 'sgd' or 'adam', got {optimizer!r}")
+
+
+def _steps(steps) -> int:
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+        raise ValueError(f"steps must be an integer >= 0, got {steps!r}")
+    return steps
+
+
+class _Recorder:
+    def __init__(self, critic, eval_states, every: int):
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise ValueError(f"record_every must be an integer >= 1, got {every!r}")
+        self.critic, self.every = critic, every
+        self.eval_states = None if eval_states is None else _states(eval_states)
+        self.step, self.loss, self.values = [], [], []
+
+    def __call__(self, k: int, loss: float, last: bool = False):
+        if k % self.every and not last:
+            return
+        self.step.append(k)
+        self.loss.append(loss)
+        if self.eval_states is not None:
+            with torch.no_grad():
+                self.values.append(self.critic(self.eval_states).detach().clone())
+
+    def history(self) -> FitHistory:
+        values = torch.stack(self.values) if self.values else torch.empty(len(self.step), 0)
+        return FitHistory(torch.tensor(self.step), torch.tensor(self.loss, dtype=torch.float64), values)
+
+
+# ---------------------------------------------------------------- the two loops
+
+
+def fit_value(critic: nn.Module, states, targets, *, steps: int, lr: float, optimizer: str = "sgd",
+              eval_states=None, record_every: int = 1) -> FitHistory:
+    """Regress V̂_φ(states) on fixed ``targets`` (e.g. Monte Carlo returns), full batch.
+
+    states [B] (integer indices), targets [B]; ``steps`` gradient steps of ``optimizer``
+    ('sgd' or 'adam') on the mean squared error. Trains ``critic`` in place and returns a
+    :class:`FitHistory`. See chapter 4, Monte Carlo value estimation.
+    """
+    s = _states(states)
+    n_steps = _steps(steps)
+    with torch.no_grad():
+        dtype = critic(s[:1]).dtype if s.numel() else torch.get_default_dtype()
+    y = _vector(targets, "targets", s.shape[0], dtype)
+    opt = _optimizer(critic, optimizer, lr)
+    rec = _Recorder(critic, eval_states, record_every)
+    for k in range(n_steps + 1):
+        loss = ((critic(s) - y) ** 2).mean()
+        rec(k, float(loss.detach()), last=k == n_steps)
+        if k == n_steps:
+            break
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return rec.history()
+
+
+def td_fit(critic: nn.Module, states, rewards, next_states, terminated=None, *, gamma: float, steps: int,
+           lr: float, optimizer: str = "sgd", eval_states=None, record_every: int = 1) -> FitHistory:
+    """TD(0): regress V̂_φ(s) on y = r + γ (1 − terminated) V̂_φ(s'), targets recomputed every step.
+
+    A batch of B transitions (s, r, s', terminated), each [B]; the target of a terminated
+    transition is r alone (V̂ of a terminal state is never used). Each of the ``steps`` full-batch
+    steps first computes the targets from the current critic without gradient, then takes one
+    ``optimizer`` step on the mean squared error. On a fixed batch a tabular critic converges to
+    the Bellman fixed point of the batch's empirical model. See chapter 5, TD learning.
+    """
+    s = _states(states)
+    s_next = _states(next_states)
+    n = s.shape[0]
+    if s_next.shape != (n,):
+        raise ValueError(f"next_states must have shape [B] = [{n}] to match states, got {list(s_next.shape)}")
+    n_steps = _steps(steps)
+    with torch.no_grad():
+        dtype = critic(s[:1]).dtype if n else torch.get_default_dtype()
+    r = _vector(rewards, "rewards", n, dtype)
+    term = torch.zeros(n, dtype=torch.bool) if terminated is None else _vector(terminated, "terminated", n, torch.bool)
+    opt = _optimizer(critic, optimizer, lr)
+    rec = _Recorder(critic, eval_states, record_every)
+    for k in range(n_steps + 1):
+        with torch.no_grad():  # one step in B parallel "environments": values [2, B] = V̂(s), V̂(s')
+            y = td_targets(r[None], torch.stack([critic(s), critic(s_next)]), term[None], gamma)[0]
+        loss = ((critic(s) - y) ** 2).mean()
+        rec(k, float(loss.detach()), last=k == n_steps)
+        if k == n_steps:
+            break
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return rec.history()
