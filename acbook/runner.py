@@ -1,0 +1,275 @@
+"""Run one seed of a resolved spec: train, log, evaluate, checkpoint, resume. See specs/README.md.
+
+The learner contract (chapter 8): `Learner(spec, seed)` with `env_steps`, `updates`,
+`update() -> dict[str, float]`, `pop_episodes() -> list[dict]`,
+`evaluate(episodes, deterministic) -> list[float]`, `state_dict()`, `load_state_dict(d)`, `close()`.
+`update()` raises FloatingPointError on a non-finite loss before applying it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import shutil
+import statistics
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from acbook.artifacts import CsvLog, atomic_write, atomic_write_text, now, provenance, read_json, write_json
+from acbook.spec import Spec
+
+# Learners by algo.name, as "module:Class", imported only when a run starts.
+LEARNERS: dict[str, str] = {"actor_critic": "acbook.actor_critic:ActorCritic"}
+
+CKPT = "ckpt/last.pt"
+LOGS = ("episodes", "evals", "updates")
+
+
+class RunConflict(Exception):
+    """The run directory holds results of a different spec, or another process is running it."""
+
+
+@dataclass
+class RunResult:
+    run_dir: str
+    status: str                      # finished | failed | skipped
+    error: str | None = None
+    env_steps: int = 0
+    updates: int = 0
+    final_eval: float | None = None  # mean return of the last evaluation
+    resumed_from: int | None = None  # update count of the checkpoint it resumed from
+    extra: dict = field(default_factory=dict)
+
+
+def learner_class(name: str) -> type:
+    """The learner class for an algo name (via LEARNERS) or a "module:Class" path."""
+    target = LEARNERS.get(name, name)
+    if ":" not in target:
+        raise KeyError(f"no learner registered for algo {name!r}; known: {', '.join(LEARNERS)}")
+    module, _, cls = target.partition(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def run_dir_for(spec: Spec, profile: str, variant: str, seed: int, results: str | Path = "results") -> Path:
+    return Path(results) / spec.id / profile / variant / f"seed={seed}"
+
+
+def check_run_dir(run_dir: Path, spec_hash: str, force: bool = False) -> str:
+    """'new', 'finished' or 'resume'; raises RunConflict for a different spec (unless force)."""
+    rj = run_dir / "run.json"
+    if not rj.exists():
+        return "new"
+    info = read_json(rj)
+    recorded = info.get("spec_hash")
+    if recorded != spec_hash:
+        if not force:
+            raise RunConflict(
+                f"{run_dir} holds results of a different spec (hash {str(recorded)[:8]} != {spec_hash[:8]}); "
+                "move it away or use --force (which moves it aside, never deletes it)")
+        return "moved"
+    return "finished" if info.get("status") == "finished" else "resume"
+
+
+def _move_aside(run_dir: Path) -> Path:
+    stamp = now().replace(":", "").replace("-", "").replace("+0000", "Z")
+    dest = run_dir.with_name(f"{run_dir.name}.old-{stamp}")
+    n = 1
+    while dest.exists():
+        dest = run_dir.with_name(f"{run_dir.name}.old-{stamp}-{n}")
+        n += 1
+    os.replace(run_dir, dest)
+    return dest
+
+
+class _Lock:
+    """An exclusive lock on a run dir (released by the OS even after kill -9)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def __enter__(self):
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.f = open(self.path, "w")
+        try:
+            fcntl.flock(self.f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self.f.close()
+            raise RunConflict(f"{self.path.parent.parent} is being run by another process") from None
+        return self
+
+    def __exit__(self, *exc):
+        self.f.close()
+
+
+def _save_checkpoint(path: Path, learner: Any, state: dict, logs: dict[str, CsvLog], spec_hash: str) -> None:
+    import torch
+
+    for log in logs.values():
+        log.sync()  # rows on disk before the checkpoint that counts them
+    ckpt = {"spec_hash": spec_hash, "learner": learner.state_dict(), "runner": dict(state),
+            "rows": {k: len(v) for k, v in logs.items()},
+            "env_steps": learner.env_steps, "updates": learner.updates}
+    atomic_write(path, lambda f: torch.save(ckpt, f))
+
+
+def _mean_metrics(window: list[dict]) -> dict:
+    keys = list(dict.fromkeys(k for m in window for k in m))
+    return {k: statistics.fmean(m[k] for m in window if k in m) for k in keys}
+
+
+def run_seed(spec: Spec, seed: int, *, profile: str, variant: str = "baseline",
+             results: str | Path = "results", force: bool = False, progress: bool | None = None,
+             learner: str | None = None, threads: int | None = 1) -> RunResult:
+    """Train `spec` with `seed` into its run dir; resume from a checkpoint of the same spec.
+
+    Skips a finished seed. A run dir of a different spec raises RunConflict (force=True moves
+    it aside to `seed=<k>.old-<time>`). A FloatingPointError from the learner ends the run
+    with status failed, the last good checkpoint kept. `learner` overrides LEARNERS
+    ("module:Class"). Progress bar: default on when stderr is a terminal.
+    """
+    spec_hash = spec.content_hash()
+    run_dir = run_dir_for(spec, profile, variant, seed, results)
+    with _Lock(run_dir / "ckpt" / "lock"):
+        state = check_run_dir(run_dir, spec_hash, force)
+        if state == "finished":
+            info = read_json(run_dir / "run.json")
+            return RunResult(str(run_dir), "skipped", env_steps=info.get("env_steps", 0),
+                             updates=info.get("updates", 0), final_eval=info.get("final_eval"))
+    if state == "moved":
+        moved = _move_aside(run_dir)
+        print(f"moved {run_dir} (a different spec) to {moved}", file=sys.stderr)
+    with _Lock(run_dir / "ckpt" / "lock"):
+        return _run_locked(spec, seed, profile, variant, run_dir, spec_hash, progress, learner, threads)
+
+
+def _run_locked(spec, seed, profile, variant, run_dir, spec_hash, progress, learner_path, threads) -> RunResult:
+    import torch
+
+    if threads:
+        torch.set_num_threads(threads)
+    cls = learner_class(learner_path or spec.algo.name)
+    logs = {k: CsvLog(run_dir / f"{k}.csv") for k in LOGS}
+    ckpt_path = run_dir / CKPT
+    rj_path = run_dir / "run.json"
+    info = read_json(rj_path) if rj_path.exists() else {}
+    ckpt = None
+    if ckpt_path.exists():
+        ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+        if ckpt.get("spec_hash") != spec_hash:  # run.json said same spec; the checkpoint disagrees
+            raise RunConflict(f"{ckpt_path} belongs to a different spec; remove it to start over")
+
+    info.update({"spec_id": spec.id, "profile": profile, "variant": variant, "seed": seed,
+                 "spec_hash": spec_hash, "status": "running", "error": None,
+                 "learner": f"{cls.__module__}:{cls.__qualname__}"})
+    info.setdefault("started", now())
+    info.pop("ended", None)
+    info["provenance"] = provenance()  # of the latest attempt; each resume notes its commit
+    if ckpt is not None:
+        info.setdefault("resumed", []).append({"at": now(), "update": ckpt["updates"],
+                                               "git": info["provenance"]["git"]})
+    atomic_write_text(run_dir / "spec.yaml", spec.to_yaml())
+    write_json(rj_path, info)
+
+    lrn = None
+    try:
+        lrn = cls(spec, seed)
+        if ckpt is not None:
+            lrn.load_state_dict(ckpt["learner"])
+            for k, log in logs.items():
+                log.truncate(ckpt["rows"][k])
+            state = ckpt["runner"]
+        else:
+            for log in logs.values():
+                log.truncate(0)
+            state = {"next_eval": 0, "window": [], "last_return": None}
+        result = _loop(lrn, spec, seed, state, logs, ckpt_path, spec_hash, progress,
+                       desc=f"{spec.id}/{profile}/{variant}/seed={seed}")
+        result.resumed_from = ckpt["updates"] if ckpt is not None else None
+    except FloatingPointError as e:
+        for log in logs.values():
+            log.sync()
+        info.update(status="failed", error=str(e), ended=now(), env_steps=lrn.env_steps, updates=lrn.updates)
+        write_json(rj_path, info)
+        return RunResult(str(run_dir), "failed", error=str(e), env_steps=lrn.env_steps, updates=lrn.updates)
+    except BaseException as e:
+        if not isinstance(e, KeyboardInterrupt):   # Ctrl-C leaves it 'running': resumable
+            info.update(status="failed", error=f"{type(e).__name__}: {e}", ended=now())
+            write_json(rj_path, info)
+        raise
+    finally:
+        if lrn is not None:
+            lrn.close()
+    info.update(status="finished", ended=now(), env_steps=result.env_steps, updates=result.updates,
+                final_eval=result.final_eval)
+    write_json(rj_path, info)
+    result.run_dir = str(run_dir)
+    return result
+
+
+def _loop(lrn, spec: Spec, seed, state, logs, ckpt_path, spec_hash, progress, desc) -> RunResult:
+    from tqdm.auto import tqdm
+
+    total, every = spec.train.total_steps, spec.eval.every_steps
+    if progress is None:
+        progress = sys.stderr.isatty()
+    bar = tqdm(total=total, initial=lrn.env_steps, unit="step", desc=desc, disable=not progress,
+               dynamic_ncols=True, leave=False)
+    t_window, steps_window = time.perf_counter(), lrn.env_steps
+    last_eval = None
+
+    def evaluate():
+        nonlocal last_eval
+        returns = [float(r) for r in lrn.evaluate(spec.eval.episodes, spec.eval.deterministic)]
+        mean = statistics.fmean(returns)
+        std = statistics.pstdev(returns) if len(returns) > 1 else 0.0
+        logs["evals"].append([{"env_step": lrn.env_steps, "mean_return": mean, "std_return": std,
+                               "returns": returns}])
+        last_eval = mean
+        while state["next_eval"] <= lrn.env_steps:
+            state["next_eval"] += every
+
+    try:
+        if lrn.env_steps == 0 and state["next_eval"] == 0:
+            evaluate()
+        while lrn.env_steps < total:
+            before = lrn.env_steps
+            metrics = lrn.update()
+            state["window"].append({k: float(v) for k, v in metrics.items()})
+            episodes = lrn.pop_episodes()
+            if episodes:
+                logs["episodes"].append({"env_step": int(e["env_step"]), "return": float(e["return"]),
+                                         "length": int(e["length"])} for e in episodes)
+                state["last_return"] = float(episodes[-1]["return"])
+            done = lrn.env_steps >= total
+            if lrn.updates % spec.train.log_every == 0 or done:
+                dt = time.perf_counter() - t_window
+                row = {"update": lrn.updates, "env_step": lrn.env_steps, **_mean_metrics(state["window"]),
+                       "steps_per_s": (lrn.env_steps - steps_window) / dt if dt > 0 else float("nan")}
+                logs["updates"].append([row])
+                state["window"] = []
+                t_window, steps_window = time.perf_counter(), lrn.env_steps
+            if lrn.env_steps >= state["next_eval"] or done:
+                evaluate()
+            if lrn.updates % spec.train.checkpoint_every == 0 or done:
+                _save_checkpoint(ckpt_path, lrn, state, logs, spec_hash)
+            bar.update(lrn.env_steps - before)
+            if state["last_return"] is not None:
+                bar.set_postfix(ret=f"{state['last_return']:.1f}", refresh=False)
+    finally:
+        bar.close()
+    if last_eval is None:  # resumed at the very end: the last eval row is on disk
+        from acbook.artifacts import read_csv
+
+        rows = read_csv(logs["evals"].path)
+        last_eval = rows[-1]["mean_return"] if rows else None
+    return RunResult("", "finished", env_steps=lrn.env_steps, updates=lrn.updates, final_eval=last_eval)
+
+
+def remove_checkpoints(run_dir: str | Path) -> None:
+    """Delete a run's ckpt/ (before committing `short` results)."""
+    shutil.rmtree(Path(run_dir) / "ckpt", ignore_errors=True)
