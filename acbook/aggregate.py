@@ -1,0 +1,151 @@
+"""Aggregate results across seeds: IQM with stratified-bootstrap CIs, learning curves on a
+common env-step grid, and the probability of improvement over the baseline.
+
+Following Agarwal et al. (2021), "Deep RL at the Edge of the Statistical Precipice": report
+the interquartile mean (mean of the middle 50% of runs) with a 95% bootstrap interval, and
+P(X > Y) rather than a difference of means. Plain numpy; no pandas. See chapter 8.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from acbook.artifacts import RUN_DIR_RE, read_csv, read_json
+
+
+# ----------------------------------------------------------------------------------------
+# Statistics
+
+def iqm(scores: np.ndarray, axis: int | None = None) -> np.ndarray | float:
+    """Interquartile mean: drop the lowest and highest 25% of scores, average the rest.
+
+    With n scores, floor(n/4) are cut from each end (scipy.stats.trim_mean's convention).
+    axis=None pools all scores (runs x tasks), as rliable does.
+    """
+    from scipy.stats import trim_mean
+
+    x = np.asarray(scores, dtype=float)
+    return trim_mean(x.reshape(-1) if axis is None else x, 0.25, axis=0 if axis is None else axis)
+
+
+def stratified_bootstrap(scores: np.ndarray, stat: Callable[[np.ndarray], float], reps: int = 2000,
+                         alpha: float = 0.05, seed: int = 0) -> tuple[float, float, float]:
+    """(point, lo, hi): `stat` of `scores` [runs] or [runs, tasks] with a (1 - alpha) percentile
+    interval. Each resample draws runs with replacement within each task (the strata)."""
+    x = np.asarray(scores, dtype=float)
+    x2 = x[:, None] if x.ndim == 1 else x
+    n, k = x2.shape
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, n, size=(reps, n, k))
+    samples = np.take_along_axis(np.broadcast_to(x2, (reps, n, k)), idx, axis=1)
+    stats = np.array([stat(s if x.ndim > 1 else s[:, 0]) for s in samples])
+    lo, hi = np.quantile(stats, [alpha / 2, 1 - alpha / 2])
+    return float(stat(x)), float(lo), float(hi)
+
+
+def iqm_ci(scores: np.ndarray, reps: int = 2000, alpha: float = 0.05, seed: int = 0) -> tuple[float, float, float]:
+    """IQM across runs with a 95% stratified-bootstrap interval: (point, lo, hi)."""
+    return stratified_bootstrap(scores, iqm, reps, alpha, seed)
+
+
+def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
+    """P(X > Y) + P(X = Y) / 2 over all pairs of runs: the Mann-Whitney U statistic over n*m."""
+    x, y = np.asarray(x, dtype=float)[:, None], np.asarray(y, dtype=float)[None, :]
+    return float(((x > y) + 0.5 * (x == y)).mean())
+
+
+def probability_of_improvement_ci(x: np.ndarray, y: np.ndarray, reps: int = 2000, alpha: float = 0.05,
+                                  seed: int = 0) -> tuple[float, float, float]:
+    """P(X > Y) with a bootstrap interval; x and y are resampled independently (two strata)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    rng = np.random.default_rng(seed)
+    xs = x[rng.integers(0, len(x), size=(reps, len(x)))]
+    ys = y[rng.integers(0, len(y), size=(reps, len(y)))]
+    stats = ((xs[:, :, None] > ys[:, None, :]) + 0.5 * (xs[:, :, None] == ys[:, None, :])).mean(axis=(1, 2))
+    lo, hi = np.quantile(stats, [alpha / 2, 1 - alpha / 2])
+    return probability_of_improvement(x, y), float(lo), float(hi)
+
+
+# ----------------------------------------------------------------------------------------
+# Loading results
+
+def load_runs(spec_id: str, profile: str, results: str | Path = "results", finished_only: bool = True) -> dict:
+    """{variant: {seed: {"run": run.json, "evals": rows, "episodes": rows, "updates": rows}}}."""
+    base = Path(results) / spec_id / profile
+    out: dict = {}
+    for vdir in sorted(p for p in base.iterdir() if p.is_dir() and p.name != "report") if base.exists() else []:
+        for sdir in sorted(vdir.iterdir()):
+            m = RUN_DIR_RE.match(sdir.name)
+            if not m or not (sdir / "run.json").exists():
+                continue
+            run = read_json(sdir / "run.json")
+            if finished_only and run.get("status") != "finished":
+                continue
+            logs = {k: read_csv(sdir / f"{k}.csv") if (sdir / f"{k}.csv").exists() else []
+                    for k in ("evals", "episodes", "updates")}
+            out.setdefault(vdir.name, {})[int(m.group(1))] = {"run": run, **logs}
+    return out
+
+
+def final_scores(seeds: dict, last: int = 1) -> np.ndarray:
+    """Per seed (sorted by seed), the mean eval return over its `last` evaluations."""
+    return np.array([np.mean([r["mean_return"] for r in seeds[s]["evals"][-last:]]) for s in sorted(seeds)])
+
+
+def learning_curves(seeds: dict, points: int = 50, source: str = "evals", stat: str = "iqm",
+                    reps: int = 1000, alpha: float = 0.05, seed: int = 0) -> dict:
+    """Per-seed curves interpolated on a common env-step grid, with a bootstrap band.
+
+    source: "evals" (mean_return of each evaluation) or "episodes" (training returns).
+    The grid runs from the first to the last step every seed reached. Returns
+    {"steps": [P], "per_seed": [S, P], "point": [P], "lo": [P], "hi": [P], "seeds": [S]}.
+    """
+    key = "mean_return" if source == "evals" else "return"
+    curves = []
+    for s in sorted(seeds):
+        rows = seeds[s][source]
+        if rows:
+            curves.append((np.array([r["env_step"] for r in rows], float), np.array([r[key] for r in rows], float)))
+    if not curves:
+        raise ValueError(f"no {source} rows to build curves from")
+    start, stop = max(c[0][0] for c in curves), min(c[0][-1] for c in curves)
+    steps = np.linspace(start, stop, points) if stop > start else np.array([stop])
+    per_seed = np.stack([np.interp(steps, x, y) for x, y in curves])
+    f = iqm if stat == "iqm" else np.mean
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(per_seed), size=(reps, len(per_seed)))
+    boot = per_seed[idx]                                   # [reps, S, P]
+    boot_stat = np.array([f(b, axis=0) for b in boot])      # [reps, P]
+    lo, hi = np.quantile(boot_stat, [alpha / 2, 1 - alpha / 2], axis=0)
+    return {"steps": steps, "per_seed": per_seed, "point": np.asarray(f(per_seed, axis=0)),
+            "lo": lo, "hi": hi, "seeds": sorted(seeds)}
+
+
+def summary(spec_id: str, profile: str, results: str | Path = "results", baseline: str = "baseline",
+            last: int = 1, reps: int = 2000) -> dict:
+    """{variant: {"n": seeds, "iqm": (point, lo, hi), "p_improvement": (p, lo, hi) vs baseline}}."""
+    runs = load_runs(spec_id, profile, results)
+    base = final_scores(runs[baseline], last) if baseline in runs else None
+    out = {}
+    for variant, seeds in runs.items():
+        x = final_scores(seeds, last)
+        row = {"n": len(x), "iqm": iqm_ci(x, reps)}
+        if base is not None and variant != baseline:
+            row["p_improvement"] = probability_of_improvement_ci(x, base, reps)
+        out[variant] = row
+    return out
+
+
+def plot_curves(ax, curves: dict, xlabel: str = "environment steps", ylabel: str = "return (IQM)"):
+    """Plot {label: learning_curves(...)} on a matplotlib Axes: a line and a shaded CI band each."""
+    for label, c in curves.items():
+        (line,) = ax.plot(c["steps"], c["point"], label=label)
+        ax.fill_between(c["steps"], c["lo"], c["hi"], color=line.get_color(), alpha=0.25, linewidth=0)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if curves:
+        ax.legend(frameon=False)
+    return ax

@@ -1,0 +1,91 @@
+"""acbook.aggregate: IQM, stratified bootstrap, probability of improvement, learning curves.
+
+Expected values are worked by hand or by a plain loop written here.
+"""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from acbook.aggregate import (
+    iqm,
+    iqm_ci,
+    learning_curves,
+    plot_curves,
+    probability_of_improvement,
+    probability_of_improvement_ci,
+    stratified_bootstrap,
+)
+
+
+@pytest.mark.parametrize("scores, expected", [
+    ([1, 2, 3, 4], 2.5),                 # n=4: cut 1 each end, mean(2, 3)
+    ([1, 2, 3, 4, 100], 3.0),            # n=5: cut 1 each end, mean(2, 3, 4): the outlier is gone
+    (list(range(8)), 3.5),               # n=8: cut 2 each end, mean(2, 3, 4, 5)
+    ([5, 5, 5], 5.0),                    # n=3: nothing cut
+])
+def test_iqm_by_hand(scores, expected):
+    assert iqm(np.array(scores)) == pytest.approx(expected)
+
+
+def test_iqm_pools_runs_and_tasks():
+    scores = np.array([[0, 10], [1, 11], [2, 12], [3, 13]])   # 8 scores: cut 2 each end -> mean(2, 3, 10, 11)
+    assert iqm(scores) == pytest.approx(6.5)
+
+
+def test_probability_of_improvement_matches_a_pair_count():
+    rng = np.random.default_rng(1)
+    x, y = rng.integers(0, 5, 6).astype(float), rng.integers(0, 5, 4).astype(float)
+    count = sum(1.0 if a > b else 0.5 if a == b else 0.0 for a, b in itertools.product(x, y))
+    assert probability_of_improvement(x, y) == pytest.approx(count / (len(x) * len(y)))
+    assert probability_of_improvement([3, 4], [1, 2]) == 1.0
+    assert probability_of_improvement([1, 2], [1, 2]) == 0.5
+
+
+def test_probability_of_improvement_ci():
+    p, lo, hi = probability_of_improvement_ci([10, 11, 12], [1, 2, 3])
+    assert (p, lo, hi) == (1.0, 1.0, 1.0)          # every resample of x beats every resample of y
+    p, lo, hi = probability_of_improvement_ci([1, 5, 9, 2], [3, 4, 6, 8], reps=500)
+    assert lo <= p <= hi and 0 <= lo and hi <= 1 and hi > lo
+
+
+def test_iqm_ci_brackets_the_point():
+    x = np.array([1.0, 3.0, 2.0, 8.0, 5.0, 4.0])
+    p, lo, hi = iqm_ci(x, reps=500)
+    assert p == pytest.approx(iqm(x)) and lo <= p <= hi and x.min() <= lo and hi <= x.max()
+    assert iqm_ci(np.full(5, 2.0)) == (2.0, 2.0, 2.0)
+
+
+def test_bootstrap_is_stratified_by_task():
+    # Runs are resampled within each task: every resample keeps three scores of each task, so
+    # the pooled mean is always 50. A bootstrap that pooled tasks first would spread.
+    scores = np.array([[0.0, 100.0]] * 3)
+    assert stratified_bootstrap(scores, np.mean, reps=300) == (50.0, 50.0, 50.0)
+
+
+def test_learning_curves_on_a_common_grid():
+    seeds = {  # two seeds evaluated at different steps, both linear
+        0: {"evals": [{"env_step": 0, "mean_return": 0.0}, {"env_step": 100, "mean_return": 10.0}]},
+        1: {"evals": [{"env_step": 0, "mean_return": 0.0}, {"env_step": 40, "mean_return": 8.0},
+                      {"env_step": 80, "mean_return": 16.0}]},
+    }
+    c = learning_curves(seeds, points=5, stat="mean", reps=100)
+    np.testing.assert_allclose(c["steps"], [0, 20, 40, 60, 80])       # up to the step both reached
+    np.testing.assert_allclose(c["per_seed"], [[0, 2, 4, 6, 8], [0, 4, 8, 12, 16]])
+    np.testing.assert_allclose(c["point"], [0, 3, 6, 9, 12])
+    assert np.all(c["lo"] <= c["point"] + 1e-12) and np.all(c["point"] <= c["hi"] + 1e-12)
+    assert c["seeds"] == [0, 1]
+
+
+def test_plot_curves():
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    seeds = {s: {"evals": [{"env_step": 0, "mean_return": s}, {"env_step": 10, "mean_return": 2.0 * s}]}
+             for s in range(3)}
+    fig, ax = plt.subplots()
+    plot_curves(ax, {"baseline": learning_curves(seeds, points=4, reps=50)})
+    assert len(ax.lines) == 1 and len(ax.collections) == 1 and ax.get_legend() is not None
+    plt.close(fig)
