@@ -94,6 +94,8 @@ class ActorCriticNet(nn.Module):
         out = self.policy_head(self.backbone(obs)) if self.shared else self.actor(obs)
         return Categorical(out) if self.discrete else DiagGaussian(out, self.log_std)
 
+    forward = dist  # so torch.func.functional_call(net, params, (obs,)) gives π_θ(·|s)
+
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """V_φ(s), shape ``obs.shape[:-1]``."""
         obs = self._flat(obs)

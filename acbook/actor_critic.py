@@ -1,0 +1,286 @@
+"""The on-policy, n-step actor-critic of chapter 8, with the Break-It Lab's measurements.
+
+One :meth:`ActorCritic.update` is one pass of the chapter's loop:
+
+1. sample ``rollout_steps`` steps in each of ``num_envs`` environments with π_θ;
+2. compute targets and advantages from the critic *that collected the batch* (as in the lecture's
+   walkthrough): n-step critic targets y_t (``algo.nstep``; n=1 is the lecture's TD target), and
+   advantages Â_t = δ_t (``advantage="td"``) or GAE(λ) (``"gae"``). With ``use_baseline=False`` the
+   advantage is the rollout's reward-to-go G_t (bootstrapped only where the rollout cuts an
+   episode), REINFORCE-style, and the critic is still trained, so its lag is still measured;
+3. fit the critic: ``critic_updates`` Adam steps on the squared error at ``critic_lr``;
+4. one actor Adam step on −Σ log π · Â − ``entropy_coef`` · H at ``actor_lr``.
+
+NEXT_STEP autoreset transitions are masked out of targets' use, losses and statistics.
+Advantages are not normalized: normalizing would centre them and act as a baseline, which would
+hide what the ``no_baseline`` variant of the Break-It Lab removes.
+
+With ``network.shared``, the backbone belongs to both optimizers: critic steps move it at
+``critic_lr`` and the actor step at ``actor_lr`` (A3C-style sharing with the chapter's two rates).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import torch
+from torch.func import functional_call, grad, vmap
+
+from acbook import envs as _envs
+from acbook.losses import explained_variance, masked_mean, policy_gradient_loss, value_loss
+from acbook.nets import ActorCriticNet
+from acbook.returns import autoreset_mask, gae, nstep_targets, td_errors
+
+__all__ = ["ActorCritic"]
+
+
+def _clip_norm(params, max_norm) -> float:
+    """Clip the gradient of ``params`` to ``max_norm`` (no clipping if None/<= 0); the norm before clipping."""
+    limit = float(max_norm) if max_norm is not None and max_norm > 0 else math.inf
+    return float(torch.nn.utils.clip_grad_norm_(list(params), limit))
+
+
+def _corr(x: torch.Tensor, y: torch.Tensor) -> float:
+    x, y = x - x.mean(), y - y.mean()
+    denom = float(x.norm() * y.norm())
+    return float((x * y).sum()) / denom if denom > 0 else float("nan")
+
+
+class ActorCritic:
+    """Chapter 8's actor-critic learner; the runner drives it through ``update``/``evaluate``."""
+
+    def __init__(self, spec, seed: int):
+        if getattr(spec.algo, "name", "actor_critic") != "actor_critic":
+            raise ValueError(f"algo.name: ActorCritic runs 'actor_critic', got {spec.algo.name!r}")
+        if spec.algo.advantage not in ("td", "gae"):
+            raise ValueError(f"algo.advantage: expected 'td' or 'gae', got {spec.algo.advantage!r}")
+
+        self.spec, self.seed = spec, int(seed)
+        self.env_steps = self.updates = self.evals = 0
+        self.env = _envs.make_vector_env(spec.env, self.seed, gamma=spec.algo.gamma)
+        self.num_envs = self.env.num_envs
+        obs, _ = self.env.reset(seed=self.seed)
+        self.obs = torch.as_tensor(obs, dtype=torch.float32)
+        self.prev_done = torch.zeros(self.num_envs, dtype=torch.bool)
+        self._episodes: list[dict] = []
+        self._eval_env = None
+        space = self.env.single_action_space
+        self._low = getattr(space, "low", None)
+        self._high = getattr(space, "high", None)
+
+        net = spec.network
+        with torch.random.fork_rng(devices=[]):  # reproducible init without touching the caller's RNG
+            torch.manual_seed(self.seed)
+            self.net = ActorCriticNet(self.env.single_observation_space, space, hidden=net.hidden,
+                                      activation=net.activation, shared=net.shared, init=net.init,
+                                      log_std_init=net.log_std_init)
+        self.generator = torch.Generator().manual_seed(self.seed)  # action sampling
+        self.actor_opt = torch.optim.Adam(self.net.actor_parameters().values(), lr=spec.algo.actor_lr)
+        self.critic_opt = torch.optim.Adam(self.net.critic_parameters().values(), lr=spec.algo.critic_lr)
+
+    # ------------------------------------------------------------ rollout
+
+    def _env_action(self, a: torch.Tensor) -> np.ndarray:
+        a = a.numpy()
+        return a if self.net.discrete else np.clip(a, self._low, self._high)  # log_prob keeps the unclipped a
+
+    def _record(self, info: dict, env_step: int) -> None:
+        done = info.get("_episode")
+        if done is None:
+            return
+        for i in np.flatnonzero(done):
+            self._episodes.append({"env_step": env_step, "return": float(info["episode"]["r"][i]),
+                                   "length": int(info["episode"]["l"][i])})
+
+    def _check_policy(self, dist) -> None:
+        out = dist.logits if self.net.discrete else torch.cat([dist.mean, dist.log_std], -1)
+        if not torch.isfinite(out).all():
+            raise FloatingPointError(f"update {self.updates + 1}: the policy's output is not finite "
+                                     "(the last actor step made the parameters inf/nan)")
+
+    def collect_rollout(self) -> dict[str, torch.Tensor]:
+        T, N = self.spec.algo.rollout_steps, self.num_envs
+        obs = torch.empty((T + 1, *self.obs.shape))
+        actions, rewards = [], torch.empty(T, N)
+        terminated, truncated = torch.empty(T, N, dtype=torch.bool), torch.empty(T, N, dtype=torch.bool)
+        for t in range(T):
+            obs[t] = self.obs
+            with torch.no_grad():
+                dist = self.net.dist(self.obs)
+                if t == 0:
+                    self._check_policy(dist)
+                a = dist.sample(self.generator)
+            o, r, te, tr, info = self.env.step(self._env_action(a))
+            self._record(info, self.env_steps + (t + 1) * N)
+            actions.append(a)
+            rewards[t] = torch.as_tensor(r, dtype=torch.float32)
+            terminated[t], truncated[t] = torch.as_tensor(te), torch.as_tensor(tr)
+            self.obs = torch.as_tensor(o, dtype=torch.float32)
+        obs[T] = self.obs
+        self.env_steps += T * N
+        mask = autoreset_mask(terminated, truncated, self.prev_done)
+        self.prev_done = terminated[-1] | truncated[-1]
+        return dict(obs=obs, actions=torch.stack(actions), rewards=rewards, terminated=terminated,
+                    truncated=truncated, mask=mask)
+
+    # ------------------------------------------------------------ the update
+
+    def targets_and_advantages(self, b, values) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(critic targets, advantages, realized reward-to-go), all [T, N], from the collecting critic."""
+        a = self.spec.algo
+        r, te, tr = b["rewards"], b["terminated"], b["truncated"]
+        targets = nstep_targets(r, values, te, tr, gamma=a.gamma, n=a.nstep)
+        returns = nstep_targets(r, values, te, tr, gamma=a.gamma, n=r.shape[0])
+        if not a.use_baseline:
+            adv = returns
+        elif a.advantage == "td":
+            adv = td_errors(r, values, te, gamma=a.gamma)
+        else:
+            adv, _ = gae(r, values, te, tr, gamma=a.gamma, lam=a.lam)
+        return targets, adv, returns
+
+    def _grad_stats(self, obs, actions, adv, mask) -> tuple[float, float]:
+        """Break-It Lab (1): spread of the per-environment policy-gradient estimates.
+
+        g_i is the gradient of env i's masked-mean policy-gradient loss; returns
+        (tr Cov[g_i], ‖ḡ‖² / (tr Cov[g_i] / N)), the latter the signal-to-noise ratio of the batch mean.
+        """
+        N = obs.shape[1]
+        if N < 2:
+            return float("nan"), float("nan")
+        params = {k: p.detach() for k, p in self.net.actor_parameters().items()}
+
+        def chunk_loss(p, o, a, adv_i, m):
+            return policy_gradient_loss(functional_call(self.net, p, (o,)).log_prob(a), adv_i, m)
+
+        g = vmap(grad(chunk_loss), in_dims=(None, 1, 1, 1, 1))(params, obs, actions, adv, mask)
+        g = torch.cat([v.reshape(N, -1) for v in g.values()], dim=1)  # [N, P]
+        var = float(g.var(dim=0, unbiased=True).sum())
+        snr = float(g.mean(0).pow(2).sum()) / (var / N) if var > 0 else float("nan")
+        return var, snr
+
+    def _step(self, opt, params, loss, what: str) -> float:
+        if not torch.isfinite(loss):
+            raise FloatingPointError(f"update {self.updates + 1}: {what} loss is {loss.item()}")
+        opt.zero_grad()
+        loss.backward()
+        norm = _clip_norm(params, self.spec.algo.max_grad_norm)
+        opt.step()
+        return norm
+
+    def update(self) -> dict[str, float]:
+        """Collect one rollout (rollout_steps × num_envs) and make one actor-critic update. See chapter 8."""
+        a = self.spec.algo
+        b = self.collect_rollout()
+        obs, mask = b["obs"][:-1], b["mask"]
+        with torch.no_grad():
+            values = self.net.value(b["obs"])  # [T+1, N]
+            old = self.net.dist(obs)  # π before this update, for the KL
+        targets, adv, returns = self.targets_and_advantages(b, values)
+        v_old = values[:-1]
+
+        critic_params = list(self.net.critic_parameters().values())
+        for k in range(a.critic_updates):
+            loss = value_loss(self.net.value(obs), targets, mask)
+            norm = self._step(self.critic_opt, critic_params, loss, "critic")
+            if k == 0:
+                critic_loss, critic_grad_norm = loss.item(), norm
+
+        grad_var, grad_snr = self._grad_stats(obs, b["actions"], adv, mask)
+        dist = self.net.dist(obs)
+        entropy = masked_mean(dist.entropy(), mask)
+        pg_loss = policy_gradient_loss(dist.log_prob(b["actions"]), adv, mask)
+        actor_loss = pg_loss - a.entropy_coef * entropy
+        actor_grad_norm = self._step(self.actor_opt, self.net.actor_parameters().values(), actor_loss, "actor")
+        with torch.no_grad():
+            kl = masked_mean(old.kl(self.net.dist(obs)), mask)
+        self.updates += 1
+
+        valid_adv = adv[mask]
+        return {
+            "actor_loss": actor_loss.item(), "pg_loss": pg_loss.item(), "critic_loss": critic_loss,
+            "entropy": entropy.item(), "explained_variance": float(explained_variance(v_old, targets, mask)),
+            "actor_grad_norm": actor_grad_norm, "critic_grad_norm": critic_grad_norm, "kl": float(kl),
+            "value_error": float(masked_mean((v_old - returns).pow(2), mask)),
+            "value_corr": _corr(v_old[mask], returns[mask]),
+            "adv_mean": float(valid_adv.mean()), "adv_std": float(valid_adv.std(unbiased=False)),
+            "actor_grad_var": grad_var, "actor_grad_snr": grad_snr,
+            "valid_frac": float(mask.float().mean()),
+        }
+
+    def pop_episodes(self) -> list[dict]:
+        """Training episodes finished since the last call: env_step, return (raw reward), length."""
+        out, self._episodes = self._episodes, []
+        return out
+
+    # ------------------------------------------------------------ evaluation
+
+    def evaluate(self, episodes: int, deterministic: bool) -> list[float]:
+        """Returns of ``episodes`` fresh episodes (one per eval env), obs statistics copied and frozen.
+
+        Seeded by (seed, evaluation index), with its own sampling generator: evaluating never
+        changes the training run.
+        """
+        episodes = int(episodes)
+        if episodes < 1:
+            raise ValueError(f"eval.episodes must be >= 1, got {episodes}")
+        if self._eval_env is None or self._eval_env.num_envs != episodes:
+            if self._eval_env is not None:
+                self._eval_env.close()
+            self._eval_env = _envs.make_vector_env(self.spec.env, self.seed, num_envs=episodes,
+                                                   vectorization="sync", normalize_reward=False)
+        env = self._eval_env
+        _envs.copy_obs_normalization(self.env, env, freeze=True)
+        eval_seed = int(np.random.SeedSequence([self.seed, 1, self.evals]).generate_state(1)[0])
+        self.evals += 1
+        gen = torch.Generator().manual_seed(eval_seed)
+        o, _ = env.reset(seed=eval_seed)
+        returns = [None] * episodes
+        while any(r is None for r in returns):
+            with torch.no_grad():
+                d = self.net.dist(torch.as_tensor(o, dtype=torch.float32))
+                act = d.mode() if deterministic else d.sample(gen)
+            o, _, _, _, info = env.step(self._env_action(act))
+            for i in np.flatnonzero(info.get("_episode", ())):
+                if returns[i] is None:
+                    returns[i] = float(info["episode"]["r"][i])
+        return returns
+
+    # ------------------------------------------------------------ checkpoints
+
+    def state_dict(self) -> dict:
+        """Everything a bit-exact resume needs (sync envs; see :mod:`acbook.envs` for async)."""
+        return copy.deepcopy({
+            "seed": self.seed, "env_steps": self.env_steps, "updates": self.updates, "evals": self.evals,
+            "net": self.net.state_dict(), "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "rng": {"sample": self.generator.get_state(), "torch": torch.get_rng_state(),
+                    "numpy": np.random.get_state()},
+            "obs": self.obs, "prev_done": self.prev_done, "episodes": self._episodes,
+            "env": _envs.env_state(self.env),
+        })
+
+    def load_state_dict(self, d: dict) -> None:
+        d = copy.deepcopy(d)
+        self.seed, self.env_steps, self.updates, self.evals = d["seed"], d["env_steps"], d["updates"], d["evals"]
+        self.net.load_state_dict(d["net"])
+        self.actor_opt.load_state_dict(d["actor_opt"])
+        self.critic_opt.load_state_dict(d["critic_opt"])
+        self.generator.set_state(d["rng"]["sample"])
+        torch.set_rng_state(d["rng"]["torch"])
+        np.random.set_state(d["rng"]["numpy"])
+        self._episodes = d["episodes"]
+        self.env, obs = _envs.restore_env_state(self.env, d["env"], seed=self.seed + self.env_steps)
+        if obs is None:
+            self.obs, self.prev_done = d["obs"], d["prev_done"]
+        else:  # async: fresh episodes
+            self.obs = torch.as_tensor(obs, dtype=torch.float32)
+            self.prev_done = torch.zeros(self.num_envs, dtype=torch.bool)
+
+    def close(self) -> None:
+        self.env.close()
+        if self._eval_env is not None:
+            self._eval_env.close()
+            self._eval_env = None
