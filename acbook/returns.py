@@ -140,7 +140,8 @@ def mc_targets(rewards, gamma: float = 1.0, dones=None) -> torch.Tensor:
     """Monte Carlo targets (reward-to-go) G_t = sum_{k>=t} gamma^(k-t) r_k, cut after dones.
 
     rewards, dones [T] or [T, N] -> [T] or [T, N]. ``dones[t] = 1`` ends the sum at step t;
-    there is no bootstrap, so a rollout cut mid-episode gets truncated sums.
+    there is no bootstrap, so a rollout cut mid-episode gets truncated sums (for
+    bootstrapped returns use ``nstep_targets`` with n >= T).
     See chapter 4, Monte Carlo estimation.
     """
     r = _rewards(rewards)
@@ -201,26 +202,29 @@ def nstep_targets(
     gamma = _unit(gamma, "gamma")
     if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
         raise ValueError(f"n must be an integer >= 1, got {n!r}")
-    T = r.shape[0]
+    T, K = r.shape[0], min(n, r.shape[0])  # K: the longest window that fits in the rollout
     stop = term | trunc
     if T > 0:
         stop[-1] = True  # every window closes at the rollout's end
-    bootstrap = gamma * (~term).to(r.dtype) * v[1:]  # gamma (1 - term_s) V_{s+1} for a window closing at s
+
+    def ahead(x, fill):  # ahead(x)[k : k + T][t] = x[t + k], padded past the rollout's end
+        return torch.cat([x, x.new_full((K, *x.shape[1:]), fill)])
+
+    r_ahead, stop_ahead = ahead(r, 0), ahead(stop, True)
+    bootstrap = ahead(gamma * (~term).to(r.dtype) * v[1:], 0)  # gamma (1 - term_s) V_{s+1}
     y = torch.zeros_like(r)
-    w = torch.ones_like(r)  # w[t] = gamma^k while the window of step t is open, else 0
-    for k in range(min(n, T)):  # add reward t+k to every window t still open
-        s = slice(0, T - k)
-        y[s] += w[s] * r[k:]
-        closes = stop[k:] if k < n - 1 else torch.ones_like(stop[k:])
-        y[s] += torch.where(closes, w[s] * bootstrap[k:], 0.0)
-        w[s] = torch.where(closes, 0.0, w[s] * gamma)
+    w = torch.ones_like(r)  # gamma^k while the window of step t is still open, else 0
+    for k in range(K):  # step t + k enters the window of every step t still open
+        closes = stop_ahead[k : k + T] if k < n - 1 else torch.ones_like(stop)
+        y = y + w * (r_ahead[k : k + T] + closes * bootstrap[k : k + T])
+        w = torch.where(closes, 0.0, gamma * w)
     return y
 
 
 def gae(
     rewards, values, terminated=None, truncated=None, gamma: float = 0.99, lam: float = 0.95
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """GAE(lambda): A_t = sum_l (gamma lam)^l delta_{t+l} within the episode; -> (advantages, returns).
+    """GAE(lambda) -> (advantages, returns): A_t = sum_l (gamma lam)^l delta_{t+l} in the episode.
 
     Recursion A_t = delta_t + gamma lam (1 - done_t) A_{t+1}, with done = terminated or
     truncated and delta_t = r_t + gamma (1 - terminated_t) V_{t+1} - V_t. So a terminated step
