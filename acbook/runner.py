@@ -14,7 +14,7 @@ import shutil
 import statistics
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +41,6 @@ class RunResult:
     updates: int = 0
     final_eval: float | None = None  # mean return of the last evaluation
     resumed_from: int | None = None  # update count of the checkpoint it resumed from
-    extra: dict = field(default_factory=dict)
 
 
 def learner_class(name: str) -> type:
@@ -268,6 +267,16 @@ def _loop(lrn, spec: Spec, seed, state, logs, ckpt_path, spec_hash, progress, de
         rows = read_csv(logs["evals"].path)
         last_eval = rows[-1]["mean_return"] if rows else None
     return RunResult("", "finished", env_steps=lrn.env_steps, updates=lrn.updates, final_eval=last_eval)
+
+
+def run_spec(path: str | Path, profile: str = "smoke", variant: str = "baseline",
+             seeds: list[int] | None = None, **kwargs: Any) -> list[RunResult]:
+    """Load, resolve and run a spec file's seeds (default: the profile's seeds), one after another."""
+    from acbook.spec import load_spec, resolve
+
+    spec = resolve(load_spec(path), profile, variant)
+    return [run_seed(spec, s, profile=profile, variant=variant, **kwargs)
+            for s in (spec.seeds if seeds is None else seeds)]
 
 
 def remove_checkpoints(run_dir: str | Path) -> None:

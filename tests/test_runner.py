@@ -298,3 +298,22 @@ def test_sweep_on_a_local_ray_instance(tmp_path):
                 ray_init={"num_cpus": 2, "include_dashboard": False, "configure_logging": False})
     assert [r.status for r in out] == ["finished", "finished"]
     assert [read_json(Path(r.run_dir) / "run.json")["status"] for r in out] == ["finished", "finished"]
+
+
+def test_stale_results_in_git_only_checks_committed_dirs(tmp_path, fake):
+    spec_path = write_spec(tmp_path)
+    for variant in ("baseline", "fast"):
+        run_seed(resolve(load_spec(spec_path), "smoke", variant), 0, profile="smoke", variant=variant,
+                 results=tmp_path / "results")
+    git = ["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "init", "-q"], check=True)
+    subprocess.run([*git, "add", "specs", "results/fake-test/smoke/fast/seed=0/run.json"], check=True)
+    subprocess.run([*git, "commit", "-qm", "x"], check=True)
+    write_spec(tmp_path, dict(SPEC, algo={"name": "actor_critic", "rollout_steps": 5, "gamma": 0.5}))
+    assert [s[0] for s in stale_results(tmp_path)] == ["results/fake-test/smoke/fast/seed=0"]
+    assert len(stale_results(tmp_path, tracked_only=False)) == 2
+
+
+def test_run_spec_runs_the_profile_seeds(tmp_path, fake):
+    out = runner.run_spec(write_spec(tmp_path), "smoke", "fast", results=tmp_path / "results")
+    assert [(Path(r.run_dir).name, r.status) for r in out] == [("seed=0", "finished"), ("seed=1", "finished")]

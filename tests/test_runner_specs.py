@@ -1,0 +1,104 @@
+"""Every spec in specs/ validates and runs its smoke profile; the real learner resumes exactly."""
+
+import importlib.util
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from acbook.artifacts import read_csv, read_json
+from acbook.runner import run_seed
+from acbook.spec import load_spec, resolve, resolve_all
+
+ROOT = Path(__file__).parent.parent
+TESTS = Path(__file__).parent
+SPECS = sorted((ROOT / "specs").glob("*.yaml"))
+has_learner = importlib.util.find_spec("acbook.actor_critic") is not None
+needs_learner = pytest.mark.skipif(not has_learner, reason="acbook/actor_critic.py is not written yet")
+
+
+def csvs(run_dir: Path) -> dict:
+    out = {k: read_csv(run_dir / f"{k}.csv") for k in ("episodes", "evals", "updates")}
+    for row in out["updates"]:
+        row.pop("steps_per_s")
+    return out
+
+
+@pytest.mark.parametrize("path", SPECS, ids=[p.stem for p in SPECS])
+def test_spec_validates_in_every_combination(path):
+    assert resolve_all(load_spec(path))
+
+
+@needs_learner
+@pytest.mark.parametrize("path", SPECS, ids=[p.stem for p in SPECS])
+def test_spec_smoke_profile_runs(path, tmp_path):
+    """Each variant's first smoke seed. The baseline must finish; a variant may end in a
+    FloatingPointError (a Break-It variant can diverge), recorded as status failed."""
+    sf = load_spec(path)
+    for variant in sf.variant_names():
+        spec = resolve(sf, "smoke", variant)
+        r = run_seed(spec, spec.seeds[0], profile="smoke", variant=variant, results=tmp_path, progress=False)
+        d = Path(r.run_dir)
+        assert read_json(d / "run.json")["status"] == r.status
+        if variant == "baseline" or r.status != "failed":
+            assert r.status == "finished", r.error
+            assert r.env_steps >= spec.train.total_steps
+            assert read_csv(d / "evals.csv") and read_csv(d / "updates.csv")
+        else:
+            assert r.error.startswith("update "), r.error
+
+
+SPEC = {
+    "id": "cartpole-resume",
+    "env": {"id": "CartPole-v1", "num_envs": 4},
+    "algo": {"name": "actor_critic", "rollout_steps": 5, "advantage": "gae", "entropy_coef": 0.01},
+    "network": {"hidden": [16]},
+    "train": {"total_steps": 3000, "checkpoint_every": 10, "log_every": 5},
+    "eval": {"every_steps": 1000, "episodes": 2},
+    "seeds": [3],
+    "profiles": {"smoke": {}, "short": {}, "full": {}},
+}
+
+
+@needs_learner
+def test_real_learner_resumes_after_sigkill_to_the_same_numbers(tmp_path):
+    spec_path = tmp_path / "spec.yaml"
+    spec_path.write_text(yaml.safe_dump(SPEC))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]),
+               ACBOOK_FAKE_SLEEP="0.01")
+    cmd = [sys.executable, "-m", "acbook", "run", str(spec_path), "--results", str(tmp_path / "killed"),
+           "--learner", "slow_learner:SlowActorCritic", "--no-progress"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    d = tmp_path / "killed" / "cartpole-resume" / "smoke" / "baseline" / "seed=3"
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline:   # a checkpoint (update 10, 20, ...) and rows past it
+            if proc.poll() is not None:
+                pytest.fail(f"the run ended before it could be killed:\n{proc.stdout.read().decode()}")
+            if (d / "ckpt" / "last.pt").exists() and (d / "updates.csv").exists():
+                rows = read_csv(d / "updates.csv")
+                if rows and rows[-1]["update"] % 10 == 5 and rows[-1]["update"] > 20:
+                    break
+            time.sleep(0.01)
+        else:
+            pytest.fail("no checkpoint within the deadline")
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+
+    import torch
+
+    ckpt = torch.load(d / "ckpt" / "last.pt", weights_only=False)
+    assert ckpt["rows"]["updates"] < len(read_csv(d / "updates.csv"))
+    spec = resolve(load_spec(spec_path), "smoke")
+    r = run_seed(spec, 3, profile="smoke", results=tmp_path / "killed", progress=False)
+    assert r.status == "finished" and r.resumed_from == ckpt["updates"]
+    clean = run_seed(spec, 3, profile="smoke", results=tmp_path / "clean", progress=False)
+    assert csvs(d) == csvs(Path(clean.run_dir))
+    assert r.final_eval == clean.final_eval
