@@ -60,14 +60,16 @@ def _shape(x: torch.Tensor) -> str:
 
 def _as_tensor(x, name: str, device=None) -> torch.Tensor:
     """List, NumPy array or tensor -> tensor on ``device``. Floating tensors and arrays keep
-    their dtype; everything else (ints, bools, lists of Python floats) becomes float32."""
+    their dtype; other tensors become float32; Python lists and numbers, and integer or bool
+    arrays, become float64 (Python numbers are doubles, so worked examples stay exact)."""
     if isinstance(x, np.ndarray) and not x.flags.writeable:
         x = x.copy()  # torch warns on read-only arrays; inputs are never written to anyway
     try:
-        t = torch.as_tensor(x)  # a list of Python floats becomes float32, as in torch
+        t = torch.as_tensor(x, dtype=None if isinstance(x, (torch.Tensor, np.ndarray)) else torch.float64)
     except (TypeError, ValueError, RuntimeError) as err:
         raise ValueError(f"{name} must be a list, NumPy array or tensor of numbers: {err}") from None
-    dtype = t.dtype if t.is_floating_point() else torch.float32
+    fallback = torch.float32 if isinstance(x, torch.Tensor) else torch.float64
+    dtype = t.dtype if t.is_floating_point() else fallback
     return t.to(device=device, dtype=dtype)
 
 

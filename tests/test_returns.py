@@ -116,7 +116,7 @@ def test_lecture_gae_exercise():
     exact = [5.45348228, 3.73576, 1.92]
     adv = compute_gae(f64([1, 1, 1]), f64([5, 6, 7, 8]), [0, 0, 0])
     close(adv, exact)
-    close(compute_gae([1, 1, 1], [5, 6, 7, 8], [0, 0, 0]), exact, tol=1e-5)  # float32 path
+    close(compute_gae([1, 1, 1], [5, 6, 7, 8], [0, 0, 0]), exact, tol=1e-5)  # list path
     # The lecture prints 5.46 because it rounds A_1 to 3.74 first: near, but not the exact value.
     assert abs(adv[0].item() - 5.46) > 1e-3
     assert abs(adv[0].item() - 5.46) < 0.01
@@ -268,7 +268,7 @@ def test_accepts_lists_numpy_tensors():
     r, v, d = [1, 2, 3], [0.5, 1.5, 2.5, 3.5], [0, 1, 0]
     expected = ref_gae(r, v, d, [0] * 3, 0.9, 0.7)
     converters = {
-        list: torch.float32,  # Python floats: float32, as torch.tensor does
+        list: torch.float64,  # Python numbers are doubles
         torch.tensor: torch.float32,
         np.array: torch.float64,  # a float64 array keeps its dtype
         lambda x: np.array(x, dtype=np.float32): torch.float32,
@@ -295,8 +295,9 @@ def test_float64_preserved():
     ]
     assert all(x.dtype == torch.float64 for x in results)
     for fn in (mc_targets, discounted_return):
-        assert fn([1, 2]).dtype == torch.float32
-    assert td_targets([1, 2], [1, 2, 3]).dtype == torch.float32
+        assert fn([1, 2]).dtype == torch.float64  # Python numbers are doubles
+        assert fn(torch.tensor([1, 2])).dtype == torch.float32  # integer tensors: torch's default
+    assert td_targets([1, 2], [1, 2, 3]).dtype == torch.float64
 
 
 def test_shapes():
@@ -389,7 +390,7 @@ def test_gae_matches_reference_per_column(ro, gamma, lam):
         expected = ref_gae(rj, vj, tj, uj, gamma, lam)
         close(adv[:, j], expected)
         close(ret[:, j], np.add(expected, vj[:-1]))
-        close(gae(rj, vj, tj, uj, gamma, lam)[0], expected, tol=1e-4)  # [T] list path, float32
+        close(gae(rj, vj, tj, uj, gamma, lam)[0], expected, tol=1e-4)  # [T] list path
 
 
 @fast
