@@ -35,12 +35,18 @@ def cmd_validate(a: argparse.Namespace) -> int:
 
 
 def cmd_run(a: argparse.Namespace) -> int:
-    from acbook.runner import RunConflict, run_seed
+    from acbook.runner import RunConflict, check_run_dir, run_dir_for, run_seed
 
     sf = load_spec(a.spec)
     spec = resolve(sf, a.profile, a.variant)
+    resolve_all(sf)   # a spec with any bad profile x variant starts nothing
     seeds = a.seed if a.seed is not None else spec.seeds
     progress = False if a.no_progress else None
+    try:              # refuse before the first seed runs
+        for seed in seeds:
+            check_run_dir(run_dir_for(spec, a.profile, a.variant, seed, a.results), spec.content_hash(), a.force)
+    except RunConflict as e:
+        return _err(str(e))
     failed = 0
     for seed in seeds:
         try:
@@ -62,6 +68,8 @@ def cmd_sweep(a: argparse.Namespace) -> int:
     from acbook.sweep import sweep
 
     sf = load_spec(a.spec)
+    resolve(sf, a.profile)
+    resolve_all(sf)
     try:
         results = sweep(sf, a.profile, jobs=a.jobs, backend=a.backend, address=a.address, results=a.results,
                         variants=a.variant, seeds=a.seed, force=a.force, learner=a.learner)

@@ -388,6 +388,8 @@ def _message(err: dict, root: type[BaseModel], loc: tuple, data: dict) -> str:
     if t == "string_pattern_mismatch":
         if loc == ("id",):
             return f"must be lowercase letters, digits and '-' (it names results/<id>/), got {_show(v)}"
+        if ctx.get("pattern") == _NAME:
+            return f"profile and variant names are lowercase letters, digits, '_' and '-', got {_show(v)}"
         return f"must match {ctx.get('pattern')}, got {_show(v)}"
     if t == "acbook":
         return err["msg"]

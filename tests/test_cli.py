@@ -54,6 +54,13 @@ def test_bad_spec_never_starts_a_run(tmp_path, monkeypatch, capsys):
     assert not (tmp_path / "results").exists()
 
 
+def test_run_refuses_a_spec_with_a_bad_variant(project, capsys):
+    write_spec(Path("."), dict(SPEC, variants={"fast": {"algo.actor_lr": -1}}))
+    assert main(["run", str(project)]) == 1      # the baseline is fine, the file is not
+    assert "variants.fast.algo.actor_lr: must be > 0, got -1" in capsys.readouterr().err
+    assert not Path("results").exists()
+
+
 def test_run_then_skip(project, capsys):
     assert main(["run", str(project), "--seed", "0", "--no-progress"]) == 0
     assert "finished  results/fake-test/smoke/baseline/seed=0" in capsys.readouterr().out

@@ -92,6 +92,7 @@ BAD = [
     pytest.param(mutate("variants/v", {"env.id.x": 1}), "variants.v.env.id.x", "'env.id' is a value, not a section",
                  id="override-through-value"),
     pytest.param(mutate("report", "book/ch8.py"), "report", "jupytext .md or an .ipynb", id="report-kind"),
+    pytest.param(mutate("variants/Slow", {}), "variants.Slow", "names are lowercase letters", id="variant-name"),
     pytest.param("", "", "the file is empty", id="empty"),
     pytest.param("- id: x\n", "", "the top level must be a mapping", id="top-list"),
     pytest.param("just text\n", "", "the top level must be a mapping of sections", id="top-scalar"),
@@ -199,8 +200,6 @@ def test_content_hash_is_stable_and_sensitive():
     b = resolve(parse_spec(yaml.safe_dump(d)), "short")
     assert a.content_hash() == b.content_hash()
     assert len(a.content_hash()) == 64
-    # a fixed value: the hash must not drift between sessions or machines
-    assert a.content_hash() == resolve(parse_spec(yaml.safe_dump(GOOD)), "short").content_hash()
     # prose and the seed list do not change what one seed's run is
     assert resolve(parse_spec(mutate("description", "other words")), "short").content_hash() == a.content_hash()
     assert resolve(parse_spec(mutate("seeds", [0, 1, 2, 3, 4, 5, 6])), "short").content_hash() == a.content_hash()
