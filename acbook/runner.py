@@ -149,8 +149,18 @@ def run_seed(spec: Spec, seed: int, *, profile: str, variant: str = "baseline",
 def _run_locked(spec, seed, profile, variant, run_dir, spec_hash, progress, learner_path, threads) -> RunResult:
     import torch
 
+    prev_threads = torch.get_num_threads()
     if threads:
-        torch.set_num_threads(threads)
+        torch.set_num_threads(threads)   # small nets: one thread is fastest; put back afterwards
+    try:
+        return _run_in(spec, seed, profile, variant, run_dir, spec_hash, progress, learner_path)
+    finally:
+        torch.set_num_threads(prev_threads)
+
+
+def _run_in(spec, seed, profile, variant, run_dir, spec_hash, progress, learner_path) -> RunResult:
+    import torch
+
     cls = learner_class(learner_path or spec.algo.name)
     logs = {k: CsvLog(run_dir / f"{k}.csv") for k in LOGS}
     ckpt_path = run_dir / CKPT
@@ -192,9 +202,10 @@ def _run_locked(spec, seed, profile, variant, run_dir, spec_hash, progress, lear
     except FloatingPointError as e:
         for log in logs.values():
             log.sync()
-        info.update(status="failed", error=str(e), ended=now(), env_steps=lrn.env_steps, updates=lrn.updates)
+        steps, updates = getattr(lrn, "env_steps", 0), getattr(lrn, "updates", 0)
+        info.update(status="failed", error=str(e), ended=now(), env_steps=steps, updates=updates)
         write_json(rj_path, info)
-        return RunResult(str(run_dir), "failed", error=str(e), env_steps=lrn.env_steps, updates=lrn.updates)
+        return RunResult(str(run_dir), "failed", error=str(e), env_steps=steps, updates=updates)
     except BaseException as e:
         if not isinstance(e, KeyboardInterrupt):   # Ctrl-C leaves it 'running': resumable
             info.update(status="failed", error=f"{type(e).__name__}: {e}", ended=now())

@@ -317,3 +317,9 @@ def test_stale_results_in_git_only_checks_committed_dirs(tmp_path, fake):
 def test_run_spec_runs_the_profile_seeds(tmp_path, fake):
     out = runner.run_spec(write_spec(tmp_path), "smoke", "fast", results=tmp_path / "results")
     assert [(Path(r.run_dir).name, r.status) for r in out] == [("seed=0", "finished"), ("seed=1", "finished")]
+
+
+def test_run_puts_torch_threads_back(tmp_path, fake):
+    before = torch.get_num_threads()
+    run_seed(smoke(), 0, profile="smoke", results=tmp_path)
+    assert torch.get_num_threads() == before
