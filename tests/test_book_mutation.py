@@ -1,6 +1,6 @@
 """A wrong expected value in a chapter must fail the chapter run (the nbval path `make test` uses)."""
 
-import re
+import ast
 import subprocess
 import sys
 from pathlib import Path
@@ -9,16 +9,35 @@ import jupytext
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-# A `check(...)` call whose last positional argument is a literal number: the lecture's claim.
-CLAIM = re.compile(r"(check\((?:[^()]|\([^()]*\))*?,\s*)(-?\d+(?:\.\d+)?)(\s*(?:,\s*tol=[^)]*)?\))")
+def _claim_literal(tree: ast.AST):
+    """The first `check(label, value, <number>, ...)` whose claim is a literal number."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", "")) == "check":
+            if len(node.args) >= 3:
+                claim = node.args[2]
+                inner = claim.operand if isinstance(claim, ast.UnaryOp) else claim
+                if isinstance(inner, ast.Constant) and type(inner.value) in (int, float):
+                    return claim
+    return None
 
 
 def _mutate_first_claim(text: str) -> tuple[str, str, str]:
-    m = CLAIM.search(text)
-    assert m, "no check(..., <number>) call found to mutate"
-    old = m.group(2)
-    new = repr(float(old) + 1.0)
-    return text[: m.start(2)] + new + text[m.end(2):], old, new
+    """Add 1 to the lecture number of the first literal claim in the chapter's code cells."""
+    nb = jupytext.reads(text, fmt="md:myst")
+    for cell in nb.cells:
+        if cell.cell_type != "code":
+            continue
+        claim = _claim_literal(ast.parse(cell.source))
+        if claim is None:
+            continue
+        lines = cell.source.splitlines(keepends=True)
+        line = lines[claim.lineno - 1].encode()  # ast offsets count UTF-8 bytes
+        old = line[claim.col_offset:claim.end_col_offset].decode()
+        new = repr(float(ast.literal_eval(old)) + 1.0)
+        lines[claim.lineno - 1] = (line[:claim.col_offset] + new.encode() + line[claim.end_col_offset:]).decode()
+        cell.source = "".join(lines)
+        return nb, old, new
+    raise AssertionError("no check(label, value, <number>) call found to mutate")
 
 
 @pytest.mark.parametrize("chapter", ["intro.md", "01_recap.md"])
@@ -26,8 +45,7 @@ def test_wrong_lecture_number_fails_the_chapter(chapter, tmp_path):
     src = ROOT / "book" / chapter
     if not src.exists():
         pytest.skip(f"{chapter} not written yet")
-    mutated, old, new = _mutate_first_claim(src.read_text())
-    nb = jupytext.reads(mutated, fmt="md:myst")
+    nb, old, new = _mutate_first_claim(src.read_text())
     path = tmp_path / (src.stem + "_mutated.ipynb")
     jupytext.write(nb, path)
     run = subprocess.run(
@@ -36,4 +54,4 @@ def test_wrong_lecture_number_fails_the_chapter(chapter, tmp_path):
     )
     assert run.returncode != 0, f"changing the claim {old} -> {new} did not fail the chapter:\n{run.stdout}"
     assert "ClaimMismatch" in run.stdout, run.stdout[-3000:]
-    assert f"the lecture states {new.rstrip('0').rstrip('.')}" in run.stdout
+    assert f"the lecture states {new.removesuffix('.0')}" in run.stdout
