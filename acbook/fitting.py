@@ -46,10 +46,11 @@ class _OneHot(nn.Module):
     def __init__(self, n_states: int):
         super().__init__()
         self.n_states = n_states
+        self.register_buffer("_dtype", torch.zeros(0), persistent=False)  # follows .double() / .float()
 
     def forward(self, states):
         s = _states(states, self.n_states)
-        return nn.functional.one_hot(s, self.n_states).to(torch.get_default_dtype())
+        return nn.functional.one_hot(s, self.n_states).to(self._dtype.dtype)
 
 
 def one_hot_mlp(n_states: int, hidden=(32,), activation: str = "tanh") -> nn.Module:

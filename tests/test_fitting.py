@@ -66,6 +66,12 @@ def test_fit_value_mlp_learns_the_averages():
     assert hist.values.shape == (4, 3)
 
 
+def test_one_hot_mlp_follows_double():
+    critic = one_hot_mlp(3, hidden=(4,)).double()
+    assert critic(torch.tensor([0, 2])).dtype == torch.float64
+    assert one_hot_mlp(3, hidden=(4,))(torch.tensor([1])).shape == (1,)
+
+
 def test_fit_value_checks_shapes_and_options():
     critic = TabularValue(2)
     with pytest.raises(ValueError, match=r"targets must have shape \[B\] = \[3\]"):
