@@ -1,9 +1,10 @@
-"""A noisy-reward chain, for measuring estimators by simulation. See chapters 6 and 7.
+"""Long noisy-reward chains, sampled reward by reward. See chapter 7.
 
-The chain is deterministic: step k is always followed by step k+1 and the episode terminates after
-the last step, so all randomness is in the rewards: r_k = means[k] + sigma * z_k with independent
-standard normal z_k. The true values are then known exactly (:func:`chain_values`), and any critic
-error is whatever the chapter adds to them. Samples are float64, time first (``[T, N]``), as in
+The chain is deterministic: step k is always followed by step k+1, so all randomness is in the
+rewards, r_k = means[k] + sigma * z_k with independent standard normal z_k. Chapter 7 needs 1000-step
+episodes by the hundred thousand; drawing the rewards directly and reducing them to discounted
+returns chunk by chunk keeps that in memory. (Chains and hallways with random transitions, as
+finite MDPs, are in :mod:`acbook.chains`.) Samples are float64, time first (``[T, N]``), as in
 :mod:`acbook.returns`, and reproducible from ``seed``.
 """
 
@@ -15,7 +16,7 @@ import torch
 
 from acbook.returns import discounted_return
 
-__all__ = ["chain_values", "noisy_rewards", "sampled_returns"]
+__all__ = ["noisy_rewards", "sampled_returns"]
 
 
 def _means(means) -> torch.Tensor:
@@ -30,15 +31,6 @@ def _check(sigma, num):
         raise ValueError(f"sigma must be a number >= 0, got {sigma!r}")
     if isinstance(num, bool) or not isinstance(num, numbers.Integral) or num < 1:
         raise ValueError(f"num must be an integer >= 1, got {num!r}")
-
-
-def chain_values(means, gamma: float) -> torch.Tensor:
-    """True values V_k = sum_{j>=k} gamma^(j-k) means[j], and V_T = 0 after termination: [T+1]."""
-    m = _means(means)
-    v = torch.zeros(m.shape[0] + 1, dtype=torch.float64)
-    for k in reversed(range(m.shape[0])):
-        v[k] = m[k] + gamma * v[k + 1]
-    return v
 
 
 def noisy_rewards(means, sigma: float, num: int, *, seed: int) -> torch.Tensor:

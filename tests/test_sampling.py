@@ -1,4 +1,4 @@
-"""Tests for acbook.sampling: exact chain values, shapes, seeds and the sampled moments.
+"""Tests for acbook.sampling: shapes, seeds and the sampled moments.
 
 Moment checks use fixed seeds and tolerances of 5 standard errors.
 """
@@ -8,13 +8,7 @@ import math
 import pytest
 import torch
 
-from acbook.sampling import chain_values, noisy_rewards, sampled_returns
-
-
-def test_chain_values_hallway():
-    # lecture's hallway, gamma = 1: V = 6, 7, 8, 9, 10, then 0 after termination
-    assert chain_values([-1, -1, -1, -1, 10], 1.0).tolist() == [6, 7, 8, 9, 10, 0]
-    assert chain_values([1, 1], 0.5).tolist() == [1.5, 1.0, 0.0]
+from acbook.sampling import noisy_rewards, sampled_returns
 
 
 def test_noisy_rewards_shape_seed_and_moments():
