@@ -5,3 +5,10 @@ parts:
     chapters:
       - file: book/01_recap
       - file: book/02_values
+      - file: book/03_actor_critic_loop
+  - caption: Estimating value
+    chapters:
+      - file: book/04_monte_carlo
+      - file: book/05_td
+      - file: book/06_nstep_gae
+      - file: book/07_discounting
