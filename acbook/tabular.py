@@ -18,6 +18,7 @@ from __future__ import annotations
 import numbers
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 __all__ = [
@@ -303,10 +304,23 @@ class Trajectory:
         return self.actions.shape[0]
 
 
-def _draw(probs: torch.Tensor, generator) -> int:
-    u = torch.rand((), dtype=torch.float64, generator=generator)
-    i = int(torch.searchsorted(torch.cumsum(probs, 0), u, right=True))
-    return min(i, probs.shape[0] - 1)  # guard against cumsum ending a hair below 1
+class _Uniforms:
+    """Uniform [0, 1) numbers from ``generator``, drawn in blocks (one torch call per block)."""
+
+    def __init__(self, generator, block: int = 64):
+        self.generator, self.block, self.buf, self.i = generator, block, np.empty(0), 0
+
+    def __call__(self) -> float:
+        if self.i == len(self.buf):
+            self.buf = torch.rand(self.block, dtype=torch.float64, generator=self.generator).numpy()
+            self.i = 0
+        self.i += 1
+        return self.buf[self.i - 1]
+
+
+def _draw(cdf: np.ndarray, u: float) -> int:
+    """Inverse-CDF sample; the guard handles a cumulative sum ending a hair below 1."""
+    return min(int(np.searchsorted(cdf, u, side="right")), len(cdf) - 1)
 
 
 def sample_trajectory(mdp: FiniteMDP, pi, s0, generator: torch.Generator | None = None,
@@ -321,11 +335,14 @@ def sample_trajectory(mdp: FiniteMDP, pi, s0, generator: torch.Generator | None 
     if isinstance(max_steps, bool) or not isinstance(max_steps, numbers.Integral) or max_steps < 0:
         raise ValueError(f"max_steps must be an integer >= 0, got {max_steps!r}")
     s = mdp.state_index(s0)
+    cdf_pi, cdf_P = torch.cumsum(pi, -1).numpy(), torch.cumsum(mdp.P, -1).numpy()
+    reward = mdp.R_next.numpy() if mdp.R_next is not None else None
+    R, terminal, uniform = mdp.R.numpy(), mdp.terminal.numpy(), _Uniforms(generator)
     states, actions, rewards = [s], [], []
-    while not mdp.terminal[s] and len(actions) < max_steps:
-        a = _draw(pi[s], generator)
-        s_next = _draw(mdp.P[s, a], generator)
-        rewards.append(mdp.R_next[s, a, s_next].item() if mdp.R_next is not None else mdp.R[s, a].item())
+    while not terminal[s] and len(actions) < max_steps:
+        a = _draw(cdf_pi[s], uniform())
+        s_next = _draw(cdf_P[s, a], uniform())
+        rewards.append(reward[s, a, s_next] if reward is not None else R[s, a])
         actions.append(a)
         states.append(s_next)
         s = s_next
@@ -333,7 +350,7 @@ def sample_trajectory(mdp: FiniteMDP, pi, s0, generator: torch.Generator | None 
     terminated = torch.zeros(T, dtype=torch.bool)
     truncated = torch.zeros(T, dtype=torch.bool)
     if T:
-        terminated[-1] = bool(mdp.terminal[s])
+        terminated[-1] = bool(terminal[s])
         truncated[-1] = not terminated[-1]
     return Trajectory(torch.tensor(states), torch.tensor(actions, dtype=torch.long),
                       torch.tensor(rewards, dtype=torch.float64), terminated, truncated)
