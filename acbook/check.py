@@ -64,19 +64,22 @@ class Claim:
     kind: str  # "exact" | "rounded" | "differs"
     note: str = ""
     max_abs_diff: float = field(default=0.0)
+    source: str = "lecture"  # where the expected number comes from
 
     @property
     def headline(self) -> str:
+        if self.source != "lecture":
+            return {"exact": "✓ verified", "rounded": "✓ verified (within tolerance)"}[self.kind]
         return {"exact": "✓ verified", "rounded": "✓ verified (lecture rounds)",
                 "differs": "≠ lecture corrected"}[self.kind]
 
     def _detail(self) -> str:
-        v, c = _fmt(self.value), _fmt(self.lecture)
+        v, c, src = _fmt(self.value), _fmt(self.lecture), self.source
         if self.kind == "exact":
-            return f"acbook {v} = lecture {c}"
+            return f"acbook {v} = {src} {c}"
         d = _fmt(self.max_abs_diff, 3)
         if self.kind == "rounded":
-            return f"acbook {v} (exact) · lecture {c} · |Δ| = {d} ≤ {_fmt(self.tol, 3)}"
+            return f"acbook {v} · {src} {c} · |Δ| = {d} ≤ {_fmt(self.tol, 3)}"
         return f"acbook {v} (exact) · lecture {c} · |Δ| = {d} > {_fmt(self.tol, 3)}"
 
     def __repr__(self) -> str:
@@ -123,19 +126,24 @@ def _glue(name: str | None, value: np.ndarray) -> None:
     glue(name, value.item() if value.ndim == 0 else value.tolist(), display=False)
 
 
-def check(label: str, value, lecture, *, tol: float = 1e-9, note: str = "", glue: str | None = None) -> Claim:
+def check(label: str, value, lecture, *, tol: float = 1e-9, note: str = "", glue: str | None = None,
+          source: str = "lecture") -> Claim:
     """Assert that acbook's ``value`` matches the ``lecture``'s number within ``tol``; return the mark.
 
     ``value`` and ``lecture`` may be numbers, sequences, NumPy arrays or tensors of the same shape.
     ``glue`` names a myst-nb glue key under which ``value`` is published for the prose.
+    ``source`` names where the expected number comes from when it is not the lecture (say
+    ``"closed form"`` or ``"exact policy evaluation"``): the mark then says so instead of "lecture".
     """
     v, c, diff, exact = _compare(label, value, lecture, tol)
+    if not source:
+        raise ValueError(f"claim {label!r}: source must name where the expected number comes from")
     if diff > tol:
         raise ClaimMismatch(
-            f"claim {label!r}: acbook computed {_fmt(v)} but the lecture states {_fmt(c)} "
+            f"claim {label!r}: acbook computed {_fmt(v)} but the {source} states {_fmt(c)} "
             f"(|Δ| = {_fmt(diff, 4)} > tol {_fmt(tol, 4)})"
         )
-    claim = Claim(label, v, c, float(tol), "exact" if exact else "rounded", note, diff)
+    claim = Claim(label, v, c, float(tol), "exact" if exact else "rounded", note, diff, source)
     _CHECKED.append(claim)
     _glue(glue, v)
     return claim

@@ -44,3 +44,10 @@ def test_bad_input_is_named():
         check("x", float("nan"), 1.0)
     with pytest.raises(ValueError, match="tol must be"):
         check("x", 1.0, 1.0, tol=-1)
+
+
+def test_non_lecture_reference_is_named_in_the_mark():
+    c = check("V(s1)", 2.36, 2.4, tol=0.1, source="exact policy evaluation")
+    assert "exact policy evaluation 2.4" in repr(c) and "lecture" not in repr(c)
+    with pytest.raises(ClaimMismatch, match="the closed form states 2"):
+        check("x", 1.0, 2.0, source="closed form")
