@@ -144,8 +144,10 @@ class ActorCritic:
     def _grad_stats(self, obs, actions, adv, mask) -> tuple[float, float]:
         """Break-It Lab (1): spread of the per-environment policy-gradient estimates.
 
-        g_i is the gradient of env i's masked-mean policy-gradient loss; returns
-        (tr Cov[g_i], ‖ḡ‖² / (tr Cov[g_i] / N)), the latter the signal-to-noise ratio of the batch mean.
+        g_i is the gradient of env i's masked-mean policy-gradient loss (entropy term excluded).
+        Returns ``(var, snr)``: var = tr Cov[g_i] (unbiased, over the N envs) and snr = the
+        signal-to-noise ratio of the batch mean ḡ, (‖ḡ‖² − var/N) / (var/N). Since
+        E‖ḡ‖² = ‖E g‖² + var/N, the subtraction makes snr ≈ 0 for pure noise (it can dip below 0).
         """
         N = obs.shape[1]
         if N < 2:
@@ -158,7 +160,8 @@ class ActorCritic:
         g = vmap(grad(chunk_loss), in_dims=(None, 1, 1, 1, 1))(params, obs, actions, adv, mask)
         g = torch.cat([v.reshape(N, -1) for v in g.values()], dim=1)  # [N, P]
         var = float(g.var(dim=0, unbiased=True).sum())
-        snr = float(g.mean(0).pow(2).sum()) / (var / N) if var > 0 else float("nan")
+        noise = var / N
+        snr = (float(g.mean(0).pow(2).sum()) - noise) / noise if var > 0 else float("nan")
         return var, snr
 
     def _step(self, opt, params, loss, what: str) -> float:

@@ -236,3 +236,22 @@ def test_resume_is_bit_exact(env_id, env):
     for (k, p), q in zip(full.net.state_dict().items(), second.net.state_dict().values()):
         assert torch.equal(p, q), k
     assert second.evaluate(2, deterministic=False) == eval_full
+
+
+def test_grad_stats_match_a_per_env_backward_loop():
+    lrn = ActorCritic(make_spec("InvertedPendulum-v5", network={"shared": True}), 0)
+    b, _, adv, _ = batch_targets(lrn)
+    obs, mask = b["obs"][:-1], b["mask"]
+    var, snr = lrn._grad_stats(obs, b["actions"], adv, mask)
+    params = list(lrn.net.actor_parameters().values())
+    grads = []
+    for i in range(obs.shape[1]):  # plain autograd, one env at a time
+        m = mask[:, i].float()
+        lp = lrn.net.dist(obs[:, i]).log_prob(b["actions"][:, i])
+        loss = -(lp * adv[:, i] * m).sum() / m.sum()
+        grads.append(torch.cat([g.reshape(-1) for g in torch.autograd.grad(loss, params)]))
+    g = torch.stack(grads).double()
+    n = g.shape[0]
+    ref_var = ((g - g.mean(0)) ** 2).sum().item() / (n - 1)
+    ref_snr = (g.mean(0).pow(2).sum().item() - ref_var / n) / (ref_var / n)
+    assert var == pytest.approx(ref_var, rel=1e-4) and snr == pytest.approx(ref_snr, rel=1e-3, abs=1e-4)
