@@ -22,6 +22,7 @@ sphinx:
   config:
     nb_execution_raise_on_error: true
     nb_execution_show_tb: true
+    nb_render_markdown_format: myst   # markdown outputs (tables from acbook) are parsed as MyST
     nb_merge_streams: true
     html_show_copyright: false
     suppress_warnings: ["mystnb.unknown_mime_type"]

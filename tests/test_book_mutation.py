@@ -40,7 +40,7 @@ def _mutate_first_claim(text: str) -> tuple[str, str, str]:
     raise AssertionError("no check(label, value, <number>) call found to mutate")
 
 
-@pytest.mark.parametrize("chapter", ["intro.md", "01_recap.md"])
+@pytest.mark.parametrize("chapter", ["intro.md", "01_recap.md", "06_nstep_gae.md"])
 def test_wrong_lecture_number_fails_the_chapter(chapter, tmp_path):
     src = ROOT / "book" / chapter
     if not src.exists():
