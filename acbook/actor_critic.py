@@ -174,7 +174,19 @@ class ActorCritic:
         return norm
 
     def update(self) -> dict[str, float]:
-        """Collect one rollout (rollout_steps × num_envs) and make one actor-critic update. See chapter 8."""
+        """Collect one rollout (rollout_steps × num_envs) and make one actor-critic update. See chapter 8.
+
+        Metrics (means over the valid, non-dummy steps of this rollout):
+        ``actor_loss`` (pg_loss − entropy_coef · entropy), ``pg_loss``, ``critic_loss`` (mean squared
+        error on the first critic step, i.e. of the collecting critic), ``entropy``,
+        ``explained_variance`` (collecting critic vs its targets), ``actor_grad_norm`` and
+        ``critic_grad_norm`` (before clipping; the critic's on its first step), ``kl``
+        (KL(π_before ‖ π_after) on the rollout's states), ``adv_mean``, ``adv_std``,
+        ``valid_frac`` (share of steps that are not autoreset dummies), and the Break-It Lab's:
+        ``actor_grad_var`` / ``actor_grad_snr`` (spread of per-env policy gradients, see
+        :meth:`_grad_stats`), ``value_error`` / ``value_corr`` (critic lag: MSE and correlation of
+        V̂(s_t) against the realized reward-to-go G_t of this rollout, bootstrapped only at its end).
+        """
         a = self.spec.algo
         b = self.collect_rollout()
         obs, mask = b["obs"][:-1], b["mask"]

@@ -255,3 +255,21 @@ def test_grad_stats_match_a_per_env_backward_loop():
     ref_var = ((g - g.mean(0)) ** 2).sum().item() / (n - 1)
     ref_snr = (g.mean(0).pow(2).sum().item() - ref_var / n) / (ref_var / n)
     assert var == pytest.approx(ref_var, rel=1e-4) and snr == pytest.approx(ref_snr, rel=1e-3, abs=1e-4)
+
+
+def test_async_envs_run_and_resume_with_fresh_episodes():
+    spec = make_spec(env={"vectorization": "async", "normalize_obs": True}, num_envs=2)
+    a = ActorCritic(spec, 0)
+    try:
+        a.update()
+        state = a.state_dict()
+        assert state["env"]["kind"] == "stats"  # worker processes cannot be pickled
+        b = ActorCritic(spec, 0)
+        try:
+            b.load_state_dict(state)
+            assert not b.prev_done.any() and b.env_steps == a.env_steps
+            assert np.isfinite(b.update()["critic_loss"])
+        finally:
+            b.close()
+    finally:
+        a.close()
