@@ -178,7 +178,11 @@ def summary():
     """A one-line count of this chapter's verified claims, for the end of a chapter."""
     from IPython.display import Markdown
 
-    kinds = [c.kind for c in _CHECKED]
-    n = len(kinds)
-    parts = [f"{kinds.count(k)} {k}" for k in ("exact", "rounded", "differs") if kinds.count(k)]
-    return Markdown(f"**{n} claims checked in this chapter** ({', '.join(parts) or 'none'}).")
+    lecture = [c.kind for c in _CHECKED if c.source == "lecture"]
+    others = [c for c in _CHECKED if c.source != "lecture"]
+    names = {"exact": "exact", "rounded": "rounded by the lecture", "differs": "corrected"}
+    parts = [f"{lecture.count(k)} {names[k]}" for k in names if lecture.count(k)]
+    text = f"**{len(_CHECKED)} checks in this chapter**: {len(lecture)} of the lecture's numbers"
+    text += f" ({', '.join(parts)})" if parts else ""
+    text += f", and {len(others)} against independent references (closed forms, identities, exact solves)."
+    return Markdown(text)
