@@ -76,11 +76,11 @@ class Claim:
     def _detail(self) -> str:
         v, c, src = _fmt(self.value), _fmt(self.lecture), self.source
         if self.kind == "exact":
-            return f"acbook {v} = {src} {c}"
+            return f"computed {v} = {src} {c}"
         d = _fmt(self.max_abs_diff, 3)
         if self.kind == "rounded":
-            return f"acbook {v} · {src} {c} · |Δ| = {d} ≤ {_fmt(self.tol, 3)}"
-        return f"acbook {v} (exact) · lecture {c} · |Δ| = {d} > {_fmt(self.tol, 3)}"
+            return f"computed {v} · {src} {c} · |Δ| = {d} ≤ {_fmt(self.tol, 3)}"
+        return f"computed {v} (exact) · lecture {c} · |Δ| = {d} > {_fmt(self.tol, 3)}"
 
     def __repr__(self) -> str:
         text = f"{self.headline} · {self.label}: {self._detail()}"
