@@ -49,7 +49,19 @@ def _corr(x: torch.Tensor, y: torch.Tensor) -> float:
 
 
 class ActorCritic:
-    """Chapter 8's actor-critic learner; the runner drives it through ``update``/``evaluate``."""
+    """Chapter 8's actor-critic learner; the runner drives it through ``update``/``evaluate``.
+
+    Metrics of :meth:`update` (means over the rollout's valid, non-dummy steps):
+    ``actor_loss`` (pg_loss − entropy_coef · entropy), ``pg_loss``, ``critic_loss`` (mean squared
+    error at the first critic step, i.e. of the collecting critic), ``entropy``,
+    ``explained_variance`` (collecting critic vs its targets), ``actor_grad_norm`` and
+    ``critic_grad_norm`` (before clipping; the critic's at its first step), ``kl``
+    (KL(π_before ‖ π_after) on the rollout's states), ``adv_mean``, ``adv_std``, ``valid_frac``
+    (share of steps that are not autoreset dummies), and the Break-It Lab's: ``actor_grad_var``
+    and ``actor_grad_snr`` (spread of per-env policy gradients, see :meth:`_grad_stats`),
+    ``value_error`` and ``value_corr`` (critic lag: MSE and correlation of V̂(s_t) against the
+    realized reward-to-go G_t of this rollout, bootstrapped only at its end).
+    """
 
     def __init__(self, spec, seed: int):
         if getattr(spec.algo, "name", "actor_critic") != "actor_critic":
@@ -127,14 +139,14 @@ class ActorCritic:
 
     # ------------------------------------------------------------ the update
 
-    def targets_and_advantages(self, b, values) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(critic targets, advantages, realized reward-to-go), all [T, N], from the collecting critic."""
+    def targets_and_advantages(self, b, values):
+        """(critic targets, advantages, reward-to-go), each [T, N], from the rollout's critic."""
         a = self.spec.algo
         r, te, tr = b["rewards"], b["terminated"], b["truncated"]
         targets = nstep_targets(r, values, te, tr, gamma=a.gamma, n=a.nstep)
         returns = nstep_targets(r, values, te, tr, gamma=a.gamma, n=r.shape[0])
         if not a.use_baseline:
-            adv = returns
+            adv = returns  # REINFORCE-style: V is not subtracted
         elif a.advantage == "td":
             adv = td_errors(r, values, te, gamma=a.gamma)
         else:
@@ -169,60 +181,52 @@ class ActorCritic:
             raise FloatingPointError(f"update {self.updates + 1}: {what} loss is {loss.item()}")
         opt.zero_grad()
         loss.backward()
-        norm = _clip_norm(params, self.spec.algo.max_grad_norm)
+        norm = _clip_norm(params.values(), self.spec.algo.max_grad_norm)
         opt.step()
         return norm
 
     def update(self) -> dict[str, float]:
-        """Collect one rollout (rollout_steps × num_envs) and make one actor-critic update. See chapter 8.
+        """One rollout (rollout_steps × num_envs), then one actor-critic update. See chapter 8.
 
-        Metrics (means over the valid, non-dummy steps of this rollout):
-        ``actor_loss`` (pg_loss − entropy_coef · entropy), ``pg_loss``, ``critic_loss`` (mean squared
-        error on the first critic step, i.e. of the collecting critic), ``entropy``,
-        ``explained_variance`` (collecting critic vs its targets), ``actor_grad_norm`` and
-        ``critic_grad_norm`` (before clipping; the critic's on its first step), ``kl``
-        (KL(π_before ‖ π_after) on the rollout's states), ``adv_mean``, ``adv_std``,
-        ``valid_frac`` (share of steps that are not autoreset dummies), and the Break-It Lab's:
-        ``actor_grad_var`` / ``actor_grad_snr`` (spread of per-env policy gradients, see
-        :meth:`_grad_stats`), ``value_error`` / ``value_corr`` (critic lag: MSE and correlation of
-        V̂(s_t) against the realized reward-to-go G_t of this rollout, bootstrapped only at its end).
+        Returns the metrics listed in the class docstring.
         """
         a = self.spec.algo
         b = self.collect_rollout()
-        obs, mask = b["obs"][:-1], b["mask"]
+        obs, actions, mask = b["obs"][:-1], b["actions"], b["mask"]
         with torch.no_grad():
             values = self.net.value(b["obs"])  # [T+1, N]
             old = self.net.dist(obs)  # π before this update, for the KL
         targets, adv, returns = self.targets_and_advantages(b, values)
-        v_old = values[:-1]
 
-        critic_params = list(self.net.critic_parameters().values())
-        for k in range(a.critic_updates):
+        for k in range(a.critic_updates):  # fit the critic
             loss = value_loss(self.net.value(obs), targets, mask)
-            norm = self._step(self.critic_opt, critic_params, loss, "critic")
+            norm = self._step(self.critic_opt, self.net.critic_parameters(), loss, "critic")
             if k == 0:
                 critic_loss, critic_grad_norm = loss.item(), norm
 
-        grad_var, grad_snr = self._grad_stats(obs, b["actions"], adv, mask)
-        dist = self.net.dist(obs)
+        grad_var, grad_snr = self._grad_stats(obs, actions, adv, mask)
+        dist = self.net.dist(obs)  # the actor step
         entropy = masked_mean(dist.entropy(), mask)
-        pg_loss = policy_gradient_loss(dist.log_prob(b["actions"]), adv, mask)
+        pg_loss = policy_gradient_loss(dist.log_prob(actions), adv, mask)
         actor_loss = pg_loss - a.entropy_coef * entropy
-        actor_grad_norm = self._step(self.actor_opt, self.net.actor_parameters().values(), actor_loss, "actor")
+        actor_params = self.net.actor_parameters()
+        actor_grad_norm = self._step(self.actor_opt, actor_params, actor_loss, "actor")
         with torch.no_grad():
             kl = masked_mean(old.kl(self.net.dist(obs)), mask)
         self.updates += 1
 
-        valid_adv = adv[mask]
+        v, valid_adv = values[:-1], adv[mask]
         return {
-            "actor_loss": actor_loss.item(), "pg_loss": pg_loss.item(), "critic_loss": critic_loss,
-            "entropy": entropy.item(), "explained_variance": float(explained_variance(v_old, targets, mask)),
-            "actor_grad_norm": actor_grad_norm, "critic_grad_norm": critic_grad_norm, "kl": float(kl),
-            "value_error": float(masked_mean((v_old - returns).pow(2), mask)),
-            "value_corr": _corr(v_old[mask], returns[mask]),
-            "adv_mean": float(valid_adv.mean()), "adv_std": float(valid_adv.std(unbiased=False)),
+            "actor_loss": actor_loss.item(), "pg_loss": pg_loss.item(),
+            "critic_loss": critic_loss, "entropy": entropy.item(),
+            "explained_variance": explained_variance(v, targets, mask).item(),
+            "actor_grad_norm": actor_grad_norm, "critic_grad_norm": critic_grad_norm,
+            "kl": kl.item(), "adv_mean": valid_adv.mean().item(),
+            "adv_std": valid_adv.std(unbiased=False).item(),
+            "value_error": masked_mean((v - returns).pow(2), mask).item(),
+            "value_corr": _corr(v[mask], returns[mask]),
             "actor_grad_var": grad_var, "actor_grad_snr": grad_snr,
-            "valid_frac": float(mask.float().mean()),
+            "valid_frac": mask.float().mean().item(),
         }
 
     def pop_episodes(self) -> list[dict]:

@@ -35,19 +35,17 @@ def masked_mean(x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tens
     return _reduce(x, mask, "mean", "masked_mean")
 
 
-def policy_gradient_loss(log_prob: torch.Tensor, advantages: torch.Tensor, mask: torch.Tensor | None = None,
-                         reduction: str = "mean") -> torch.Tensor:
+def policy_gradient_loss(log_prob, advantages, mask=None, reduction="mean") -> torch.Tensor:
     """L(θ) = −Σ log π_θ(a|s) · Â (mean or sum over valid steps); −∇L is chapter 8's ∇_θ J.
 
-    ``advantages`` are treated as constants (detached): the critic gets no gradient from here.
+    ``advantages`` are constants (detached): the critic gets no gradient from here.
     """
     _check("advantages", advantages, log_prob, "log_prob")
     return _reduce(-log_prob * advantages.detach(), mask, reduction, "policy_gradient_loss")
 
 
-def value_loss(values: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor | None = None,
-               reduction: str = "mean") -> torch.Tensor:
-    """L(φ) = Σ (V̂_φ(s) − y)², squared error without ½ (mean or sum); ``targets`` are constants."""
+def value_loss(values, targets, mask=None, reduction="mean") -> torch.Tensor:
+    """L(φ) = Σ (V̂_φ(s) − y)², squared error without ½ (mean or sum); targets are constants."""
     _check("targets", targets, values, "values")
     return _reduce((values - targets.detach()).pow(2), mask, reduction, "value_loss")
 
