@@ -12,3 +12,6 @@ parts:
       - file: book/05_td
       - file: book/06_nstep_gae
       - file: book/07_discounting
+  - caption: The algorithm
+    chapters:
+      - file: book/08_full_algorithm
