@@ -142,17 +142,8 @@ def fit_value(critic: nn.Module, states, targets, *, steps: int, lr: float, opti
     with torch.no_grad():
         dtype = critic(s[:1]).dtype if s.numel() else torch.get_default_dtype()
     y = _vector(targets, "targets", s.shape[0], dtype)
-    opt = _optimizer(critic, optimizer, lr)
-    rec = _Recorder(critic, eval_states, record_every)
-    for k in range(n_steps + 1):
-        loss = ((critic(s) - y) ** 2).mean()
-        rec(k, float(loss.detach()), last=k == n_steps)
-        if k == n_steps:
-            break
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    return rec.history()
+    return _descend(critic, lambda: y, s, _optimizer(critic, optimizer, lr),
+                    _Recorder(critic, eval_states, record_every), n_steps)
 
 
 def td_fit(critic: nn.Module, states, rewards, next_states, terminated=None, *, gamma: float, steps: int,
@@ -175,12 +166,19 @@ def td_fit(critic: nn.Module, states, rewards, next_states, terminated=None, *, 
         dtype = critic(s[:1]).dtype if n else torch.get_default_dtype()
     r = _vector(rewards, "rewards", n, dtype)
     term = torch.zeros(n, dtype=torch.bool) if terminated is None else _vector(terminated, "terminated", n, torch.bool)
-    opt = _optimizer(critic, optimizer, lr)
-    rec = _Recorder(critic, eval_states, record_every)
+
+    def targets():  # one step in B parallel "environments": values [2, B] = V̂(s), V̂(s')
+        with torch.no_grad():
+            return td_targets(r[None], torch.stack([critic(s), critic(s_next)]), term[None], gamma)[0]
+
+    return _descend(critic, targets, s, _optimizer(critic, optimizer, lr),
+                    _Recorder(critic, eval_states, record_every), n_steps)
+
+
+def _descend(critic, targets, s, opt, rec, n_steps) -> FitHistory:
+    """``n_steps`` full-batch steps on the mean squared error of V̂(s) against ``targets()``."""
     for k in range(n_steps + 1):
-        with torch.no_grad():  # one step in B parallel "environments": values [2, B] = V̂(s), V̂(s')
-            y = td_targets(r[None], torch.stack([critic(s), critic(s_next)]), term[None], gamma)[0]
-        loss = ((critic(s) - y) ** 2).mean()
+        loss = ((critic(s) - targets()) ** 2).mean()
         rec(k, float(loss.detach()), last=k == n_steps)
         if k == n_steps:
             break
