@@ -60,7 +60,8 @@ class ActorCritic:
     (share of steps that are not autoreset dummies), and the Break-It Lab's: ``actor_grad_var``
     and ``actor_grad_snr`` (spread of per-env policy gradients, see :meth:`_grad_stats`),
     ``value_error`` and ``value_corr`` (critic lag: MSE and correlation of V̂(s_t) against the
-    realized reward-to-go G_t of this rollout, bootstrapped only at its end).
+    realized reward-to-go G_t of this rollout, bootstrapped only at its end). With
+    ``network.shared`` only: ``trunk_grad_cos`` (see :meth:`_trunk_cosine`).
     """
 
     def __init__(self, spec, seed: int):
@@ -176,6 +177,22 @@ class ActorCritic:
         snr = (float(g.mean(0).pow(2).sum()) - noise) / noise if var > 0 else float("nan")
         return var, snr
 
+    def _trunk_cosine(self, obs, actions, adv, targets, mask) -> float:
+        """Shared backbone: cosine between the actor's and the critic's loss gradients on the trunk.
+
+        Both at the collecting parameters (before this update's steps), on the same batch. Near 1:
+        the two losses push the shared features the same way; near 0: unrelated; below 0: they
+        fight over them (chapter 8, shared or separate networks).
+        """
+        trunk = [p for k, p in self.net.named_parameters() if k.startswith("backbone.")]
+        dist = self.net.dist(obs)
+        actor_loss = (policy_gradient_loss(dist.log_prob(actions), adv, mask)
+                      - self.spec.algo.entropy_coef * masked_mean(dist.entropy(), mask))
+        g_actor = torch.cat([g.reshape(-1) for g in torch.autograd.grad(actor_loss, trunk)])
+        critic_loss = value_loss(self.net.value(obs), targets, mask)
+        g_critic = torch.cat([g.reshape(-1) for g in torch.autograd.grad(critic_loss, trunk)])
+        return float(torch.nn.functional.cosine_similarity(g_actor, g_critic, dim=0))
+
     def _step(self, opt, params, loss, what: str) -> float:
         if not torch.isfinite(loss):
             raise FloatingPointError(f"update {self.updates + 1}: {what} loss is {loss.item()}")
@@ -197,6 +214,7 @@ class ActorCritic:
             values = self.net.value(b["obs"])  # [T+1, N]
             old = self.net.dist(obs)  # π before this update, for the KL
         targets, adv, returns = self.targets_and_advantages(b, values)
+        extra = {"trunk_grad_cos": self._trunk_cosine(obs, actions, adv, targets, mask)} if self.net.shared else {}
 
         for k in range(a.critic_updates):  # fit the critic
             loss = value_loss(self.net.value(obs), targets, mask)
@@ -226,7 +244,7 @@ class ActorCritic:
             "value_error": masked_mean((v - returns).pow(2), mask).item(),
             "value_corr": _corr(v[mask], returns[mask]),
             "actor_grad_var": grad_var, "actor_grad_snr": grad_snr,
-            "valid_frac": mask.float().mean().item(),
+            "valid_frac": mask.float().mean().item(), **extra,
         }
 
     def pop_episodes(self) -> list[dict]:

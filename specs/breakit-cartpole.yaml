@@ -47,3 +47,4 @@ variants:
   no_baseline: {algo.use_baseline: false}
   slow_critic: {algo.critic_lr: 0.0001}      # 0.1 x actor_lr
   aggressive_actor: {algo.actor_lr: 0.01}    # 10 x actor_lr
+  shared_backbone: {network.shared: true}    # one trunk under both heads (chapter 8, shared or separate)

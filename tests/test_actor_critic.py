@@ -257,6 +257,23 @@ def test_grad_stats_match_a_per_env_backward_loop():
     assert var == pytest.approx(ref_var, rel=1e-4) and snr == pytest.approx(ref_snr, rel=1e-3, abs=1e-4)
 
 
+def test_trunk_cosine_matches_plain_autograd():
+    spec = make_spec(network={"shared": True, "hidden": [16, 16]})
+    a, b = ActorCritic(spec, 2), ActorCritic(spec, 2)
+    m = a.update()
+    batch, y, adv, _ = batch_targets(b)  # the same rollout, collected by an identical learner
+    obs, mask = batch["obs"][:-1], batch["mask"]
+    trunk = [p for k, p in b.net.named_parameters() if k.startswith("backbone.")]
+    lp = b.net.dist(obs).log_prob(batch["actions"])
+    actor = -(lp * adv)[mask].mean()  # written out here, not with acbook.losses
+    critic = ((b.net.value(obs) - y) ** 2)[mask].mean()
+    ga, gc = (torch.cat([g.reshape(-1) for g in torch.autograd.grad(loss, trunk)]).double().numpy()
+              for loss in (actor, critic))
+    ref = ga @ gc / (np.linalg.norm(ga) * np.linalg.norm(gc))
+    assert m["trunk_grad_cos"] == pytest.approx(ref, rel=1e-4, abs=1e-6)
+    assert "trunk_grad_cos" not in ActorCritic(make_spec(), 2).update()  # separate networks: no trunk
+
+
 def test_async_envs_run_and_resume_with_fresh_episodes():
     spec = make_spec(env={"vectorization": "async", "normalize_obs": True}, num_envs=2)
     a = ActorCritic(spec, 0)
