@@ -61,7 +61,8 @@ class ActorCritic:
     and ``actor_grad_snr`` (spread of per-env policy gradients, see :meth:`_grad_stats`),
     ``value_error`` and ``value_corr`` (critic lag: MSE and correlation of V̂(s_t) against the
     realized reward-to-go G_t of this rollout, bootstrapped only at its end). With
-    ``network.shared`` only: ``trunk_grad_cos`` (see :meth:`_trunk_cosine`).
+    ``network.shared`` only: ``trunk_grad_cos`` (see :meth:`_trunk_cosine`) and ``critic_kl``,
+    KL(π_before ‖ π after the critic's steps): how far the critic alone moved the policy.
     """
 
     def __init__(self, spec, seed: int):
@@ -221,6 +222,9 @@ class ActorCritic:
             norm = self._step(self.critic_opt, self.net.critic_parameters(), loss, "critic")
             if k == 0:
                 critic_loss, critic_grad_norm = loss.item(), norm
+        if self.net.shared:  # the critic's steps moved the trunk, and with it π
+            with torch.no_grad():
+                extra["critic_kl"] = masked_mean(old.kl(self.net.dist(obs)), mask).item()
 
         grad_var, grad_snr = self._grad_stats(obs, actions, adv, mask)
         dist = self.net.dist(obs)  # the actor step

@@ -271,7 +271,25 @@ def test_trunk_cosine_matches_plain_autograd():
               for loss in (actor, critic))
     ref = ga @ gc / (np.linalg.norm(ga) * np.linalg.norm(gc))
     assert m["trunk_grad_cos"] == pytest.approx(ref, rel=1e-4, abs=1e-6)
-    assert "trunk_grad_cos" not in ActorCritic(make_spec(), 2).update()  # separate networks: no trunk
+    assert {"trunk_grad_cos", "critic_kl"}.isdisjoint(ActorCritic(make_spec(), 2).update())  # no trunk
+
+
+def test_critic_kl_is_the_policy_change_of_a_hand_made_critic_step():
+    spec = make_spec(network={"shared": True, "hidden": [16, 16], "init": "default"},
+                     algo={"max_grad_norm": None, "critic_lr": 0.05})  # a visible policy change
+    a, b = ActorCritic(spec, 4), ActorCritic(spec, 4)
+    m = a.update()
+    batch, y, _, _ = batch_targets(b)
+    obs, mask = batch["obs"][:-1], batch["mask"]
+    with torch.no_grad():
+        p_old = torch.softmax(b.net.dist(obs).logits.double(), -1)
+    opt = torch.optim.Adam(b.net.critic_parameters().values(), lr=spec.algo.critic_lr)  # fresh, as in a
+    ((b.net.value(obs) - y) ** 2)[mask].mean().backward()
+    opt.step()
+    with torch.no_grad():
+        p_new = torch.softmax(b.net.dist(obs).logits.double(), -1)
+    ref = (p_old * (p_old.log() - p_new.log())).sum(-1)[mask].mean().item()
+    assert ref > 1e-4 and m["critic_kl"] == pytest.approx(ref, rel=1e-3)
 
 
 def test_async_envs_run_and_resume_with_fresh_episodes():
