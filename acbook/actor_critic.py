@@ -179,20 +179,23 @@ class ActorCritic:
         return var, snr
 
     def _trunk_cosine(self, obs, actions, adv, targets, mask) -> float:
-        """Shared backbone: cosine between the actor's and the critic's loss gradients on the trunk.
+        """Shared backbone: cosine of the actor's and the critic's loss gradients on the trunk.
 
-        Both at the collecting parameters (before this update's steps), on the same batch. Near 1:
-        the two losses push the shared features the same way; near 0: unrelated; below 0: they
-        fight over them (chapter 8, shared or separate networks).
+        Both at the collecting parameters (before this update's steps), on the same batch.
+        Near 1: the two losses push the shared features the same way; near 0: unrelated;
+        below 0: they fight over them (chapter 8, shared or separate networks).
         """
         trunk = [p for k, p in self.net.named_parameters() if k.startswith("backbone.")]
+
+        def flat(loss):
+            return torch.cat([g.flatten() for g in torch.autograd.grad(loss, trunk)])
+
         dist = self.net.dist(obs)
         actor_loss = (policy_gradient_loss(dist.log_prob(actions), adv, mask)
                       - self.spec.algo.entropy_coef * masked_mean(dist.entropy(), mask))
-        g_actor = torch.cat([g.reshape(-1) for g in torch.autograd.grad(actor_loss, trunk)])
         critic_loss = value_loss(self.net.value(obs), targets, mask)
-        g_critic = torch.cat([g.reshape(-1) for g in torch.autograd.grad(critic_loss, trunk)])
-        return float(torch.nn.functional.cosine_similarity(g_actor, g_critic, dim=0))
+        cos = torch.nn.functional.cosine_similarity(flat(actor_loss), flat(critic_loss), dim=0)
+        return float(cos)
 
     def _step(self, opt, params, loss, what: str) -> float:
         if not torch.isfinite(loss):
@@ -215,7 +218,9 @@ class ActorCritic:
             values = self.net.value(b["obs"])  # [T+1, N]
             old = self.net.dist(obs)  # π before this update, for the KL
         targets, adv, returns = self.targets_and_advantages(b, values)
-        extra = {"trunk_grad_cos": self._trunk_cosine(obs, actions, adv, targets, mask)} if self.net.shared else {}
+        extra = {}  # with a shared backbone: how much the critic disturbs the actor
+        if self.net.shared:
+            extra["trunk_grad_cos"] = self._trunk_cosine(obs, actions, adv, targets, mask)
 
         for k in range(a.critic_updates):  # fit the critic
             loss = value_loss(self.net.value(obs), targets, mask)
