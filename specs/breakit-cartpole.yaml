@@ -48,3 +48,4 @@ variants:
   slow_critic: {algo.critic_lr: 0.0001}      # 0.1 x actor_lr
   aggressive_actor: {algo.actor_lr: 0.01}    # 10 x actor_lr
   shared_backbone: {network.shared: true}    # one trunk under both heads (chapter 8, shared or separate)
+report: book/reports/experiment.md   # acbook report SPEC --profile P

@@ -30,3 +30,4 @@ profiles:
   smoke: {train.total_steps: 1024, train.log_every: 4, eval.every_steps: 512, eval.episodes: 2, seeds: [0, 1]}
   short: {train.total_steps: 100000}
   full: {train.total_steps: 500000, eval.episodes: 10}
+report: book/reports/experiment.md   # acbook report SPEC --profile P
