@@ -58,7 +58,8 @@ class ActorCritic:
     ``critic_grad_norm`` (before clipping; the critic's at its first step), ``kl``
     (KL(π_before ‖ π_after) on the rollout's states), ``adv_mean``, ``adv_std``, ``valid_frac``
     (share of steps that are not autoreset dummies), and the Break-It Lab's: ``actor_grad_var``
-    and ``actor_grad_snr`` (spread of per-env policy gradients, see :meth:`_grad_stats`),
+    and ``actor_grad_snr`` (spread of per-env policy gradients, see :meth:`_grad_stats`; only
+    on every ``algo.diagnostics_every``-th update, the first included, absent from the others),
     ``value_error`` and ``value_corr`` (critic lag: MSE and correlation of V̂(s_t) against the
     realized reward-to-go G_t of this rollout, bootstrapped only at its end). With
     ``network.shared`` only: ``trunk_grad_cos`` (see :meth:`_trunk_cosine`) and ``critic_kl``,
@@ -145,8 +146,9 @@ class ActorCritic:
         """(critic targets, advantages, reward-to-go), each [T, N], from the rollout's critic."""
         a = self.spec.algo
         r, te, tr = b["rewards"], b["terminated"], b["truncated"]
-        targets = nstep_targets(r, values, te, tr, gamma=a.gamma, n=a.nstep)
         returns = nstep_targets(r, values, te, tr, gamma=a.gamma, n=r.shape[0])
+        targets = returns if a.nstep >= r.shape[0] else (  # n >= T: the same windows, not recomputed
+            nstep_targets(r, values, te, tr, gamma=a.gamma, n=a.nstep))
         if not a.use_baseline:
             adv = returns  # REINFORCE-style: V is not subtracted
         elif a.advantage == "td":
@@ -231,7 +233,8 @@ class ActorCritic:
             with torch.no_grad():
                 extra["critic_kl"] = masked_mean(old.kl(self.net.dist(obs)), mask).item()
 
-        grad_var, grad_snr = self._grad_stats(obs, actions, adv, mask)
+        if self.updates % a.diagnostics_every == 0:  # costly (a vmap over envs), so not every update
+            extra["actor_grad_var"], extra["actor_grad_snr"] = self._grad_stats(obs, actions, adv, mask)
         dist = self.net.dist(obs)  # the actor step
         entropy = masked_mean(dist.entropy(), mask)
         pg_loss = policy_gradient_loss(dist.log_prob(actions), adv, mask)
@@ -252,7 +255,6 @@ class ActorCritic:
             "adv_std": valid_adv.std(unbiased=False).item(),
             "value_error": masked_mean((v - returns).pow(2), mask).item(),
             "value_corr": _corr(v[mask], returns[mask]),
-            "actor_grad_var": grad_var, "actor_grad_snr": grad_snr,
             "valid_frac": mask.float().mean().item(), **extra,
         }
 

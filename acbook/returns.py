@@ -41,6 +41,7 @@ import torch
 __all__ = [
     "autoreset_mask",
     "compute_gae",
+    "discounted_cumsum",
     "discounted_return",
     "gae",
     "mc_targets",
@@ -102,9 +103,15 @@ def _flags(flags, name: str, r: torch.Tensor) -> torch.Tensor:
         raise ValueError(
             f"{name} must have shape {sym} = {_shape(r)} to match rewards {_shape(r)}, got {_shape(f)}"
         )
-    if not torch.all((f == 0) | (f == 1)):
+    b = f.bool()
+    if f.dtype != torch.bool and (f - _as_float(b, f.dtype)).abs().sum() != 0:  # NaN fails too
         raise ValueError(f"{name} must hold only 0/1 or True/False")
-    return f.bool()
+    return b
+
+
+def _as_float(mask: torch.Tensor, dtype) -> torch.Tensor:
+    """A bool tensor as 0./1. of ``dtype``, cast through uint8 (on CPU ~8x faster than from bool)."""
+    return mask.view(torch.uint8).to(dtype)
 
 
 def _unit(x, name: str) -> float:
@@ -120,6 +127,29 @@ def _common(rewards, values):
     v = _values(values, r)
     dtype = torch.promote_types(r.dtype, v.dtype)
     return r.to(dtype), v.to(dtype)
+
+
+# ---------------------------------------------------------------- the backward recursion
+
+
+def discounted_cumsum(x: torch.Tensor, discounts: torch.Tensor) -> torch.Tensor:
+    """y_t = x_t + discounts_t y_{t+1} along time (dim 0), backwards from y_T = 0.
+
+    x, discounts: tensors of one shape, [T] or [T, N] -> the same shape. The loop behind
+    :func:`mc_targets` (x = rewards) and :func:`gae` (x = TD errors). See chapter 6, GAE.
+    """
+    if x.requires_grad or discounts.requires_grad or x.device.type != "cpu" or x.dtype == torch.bfloat16:
+        ys, y = [], x.new_zeros(x.shape[1:])  # tensors, so that autograd sees every step
+        for t in reversed(range(x.shape[0])):
+            y = x[t] + discounts[t] * y
+            ys.append(y)
+        return torch.stack(ys[::-1]) if ys else torch.empty_like(x)
+    out = torch.empty_like(x)  # the same loop on NumPy views of the tensors (shared memory):
+    xs, ds, ys = x.numpy(), discounts.numpy(), out.numpy()  # ~10x less overhead per step
+    y = np.zeros(xs.shape[1:], xs.dtype)
+    for t in reversed(range(xs.shape[0])):
+        y = ys[t] = xs[t] + ds[t] * y
+    return out
 
 
 # ---------------------------------------------------------------- Monte Carlo (chapters 4, 7)
@@ -148,13 +178,8 @@ def mc_targets(rewards, gamma: float = 1.0, dones=None) -> torch.Tensor:
     """
     r = _rewards(rewards)
     gamma = _unit(gamma, "gamma")
-    keep = (~_flags(dones, "dones", r)).to(r.dtype)
-    g = torch.empty_like(r)
-    g_next = r.new_zeros(r.shape[1:])
-    for t in reversed(range(r.shape[0])):
-        g_next = r[t] + gamma * keep[t] * g_next
-        g[t] = g_next
-    return g
+    keep = _as_float(~_flags(dones, "dones", r), r.dtype)
+    return discounted_cumsum(r, gamma * keep)  # G_t = r_t + gamma (1 - done_t) G_{t+1}
 
 
 reward_to_go = mc_targets
@@ -170,7 +195,7 @@ def td_targets(rewards, values, terminated=None, gamma: float = 0.99) -> torch.T
     Truncation needs no flag here: values[t+1] is V(final obs). See chapter 5, TD targets.
     """
     r, v = _common(rewards, values)
-    not_term = (~_flags(terminated, "terminated", r)).to(r.dtype)
+    not_term = _as_float(~_flags(terminated, "terminated", r), r.dtype)
     return r + _unit(gamma, "gamma") * not_term * v[1:]
 
 
@@ -242,13 +267,9 @@ def gae(
     term = _flags(terminated, "terminated", r)
     trunc = _flags(truncated, "truncated", r)
     gamma, lam = _unit(gamma, "gamma"), _unit(lam, "lam")
-    delta = r + gamma * (~term).to(r.dtype) * v[1:] - v[:-1]
-    decay = gamma * lam * (~(term | trunc)).to(r.dtype)  # gamma lam (1 - done_t)
-    advantages = torch.empty_like(r)
-    a_next = r.new_zeros(r.shape[1:])
-    for t in reversed(range(r.shape[0])):
-        a_next = delta[t] + decay[t] * a_next
-        advantages[t] = a_next
+    delta = r + gamma * _as_float(~term, r.dtype) * v[1:] - v[:-1]
+    decay = gamma * lam * _as_float(~(term | trunc), r.dtype)  # gamma lam (1 - done_t)
+    advantages = discounted_cumsum(delta, decay)  # A_t = delta_t + decay_t A_{t+1}
     return advantages, advantages + v[:-1]
 
 

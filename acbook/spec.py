@@ -132,6 +132,7 @@ class ActorCriticAlgo(_Section):
     use_baseline: Bool = True                # False: advantages are n-step returns (REINFORCE-style)
     entropy_coef: NonNegFloat = 0.0
     max_grad_norm: PosFloat | None = 0.5     # None: no clipping
+    diagnostics_every: PosInt = 10           # updates between per-env gradient statistics (actor_grad_var/snr)
 
 
 # Algorithms by `name`; ppo and sac join this union.

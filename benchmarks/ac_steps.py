@@ -12,8 +12,9 @@ Rows, each timed over `--updates` updates after `--warmup` (median of `--repeats
 interleaved so that a busy moment hurts every row alike):
 
 - acbook ActorCritic.update: as the runner calls it, with the per-env policy gradients of the
-  Break-It Lab (torch.func vmap) computed every update; acbook has no switch to turn them off;
-- the same with `_grad_stats` replaced by a stub in this script only, to show what they cost;
+  Break-It Lab (torch.func vmap) on every 10th update (the default `algo.diagnostics_every`);
+- the same with them on every update (`diagnostics_every: 1`), to show what they cost;
+- the same with `_grad_stats` replaced by a stub in this script only, the floor;
 - SB3 A2C.learn;
 - random actions through acbook's vector env (gymnasium SyncVectorEnv + RecordEpisodeStatistics)
   and through SB3's (DummyVecEnv + Monitor), the ceiling for each.
@@ -41,7 +42,10 @@ from acbook.spec import load_spec, resolve
 SPEC = "breakit-cartpole.yaml"
 
 
-def acbook_learner(spec, seed, grad_stats=True):
+def acbook_learner(spec, seed, grad_stats=True, diagnostics_every=None):
+    if diagnostics_every is not None:
+        algo = spec.algo.model_copy(update={"diagnostics_every": diagnostics_every})
+        spec = spec.model_copy(update={"algo": algo})
     learner = ActorCritic(spec, seed)
     if not grad_stats:
         learner._grad_stats = lambda *args: (float("nan"), float("nan"))
@@ -67,8 +71,8 @@ def steps_per_s(run, steps):
     return steps / (time.perf_counter() - start)
 
 
-def bench_acbook(spec, args, grad_stats):
-    learner = acbook_learner(spec, args.seed, grad_stats)
+def bench_acbook(spec, args, grad_stats, diagnostics_every=None):
+    learner = acbook_learner(spec, args.seed, grad_stats, diagnostics_every)
     for _ in range(args.warmup):
         learner.update()
     steps = args.updates * spec.algo.rollout_steps * spec.env.num_envs
@@ -157,7 +161,8 @@ def main(argv=None):
           f"numpy {np.__version__}, python {platform.python_version()}, {platform.machine()}")
 
     rows = {
-        "acbook ActorCritic (as shipped, Break-It grad stats on)": lambda: bench_acbook(spec, args, True),
+        "acbook ActorCritic (as shipped, grad stats every 10th update)": lambda: bench_acbook(spec, args, True),
+        "acbook ActorCritic, grad stats every update": lambda: bench_acbook(spec, args, True, 1),
         "acbook ActorCritic, grad stats stubbed out (here only)": lambda: bench_acbook(spec, args, False),
         "SB3 A2C": lambda: bench_sb3(spec, args),
         "random actions, acbook's vector env": lambda: bench_random_acbook(spec, args),
@@ -170,12 +175,13 @@ def main(argv=None):
         if torch.get_num_threads() != 1:  # a library changed it: the numbers would not be 1-thread
             raise RuntimeError(f"torch threads changed to {torch.get_num_threads()}")
     med = {name: statistics.median(r) for name, r in rates.items()}
-    print(f"{'':58s} {'steps/s':>9s}  {'(rounds)':s}")
+    print(f"{'':62s} {'steps/s':>9s}  {'(rounds)':s}")
     for name, r in rates.items():
-        print(f"{name:58s} {med[name]:9.0f}  ({', '.join(f'{x:.0f}' for x in r)})")
+        print(f"{name:62s} {med[name]:9.0f}  ({', '.join(f'{x:.0f}' for x in r)})")
     sb3 = med["SB3 A2C"]
     print(f"ratio acbook / SB3, as shipped:        {med[next(iter(rows))] / sb3:.2f}")
-    print(f"ratio acbook / SB3, grad stats stubbed: {med[list(rows)[1]] / sb3:.2f}")
+    print(f"ratio acbook / SB3, grad stats every update: {med[list(rows)[1]] / sb3:.2f}")
+    print(f"ratio acbook / SB3, grad stats stubbed: {med[list(rows)[2]] / sb3:.2f}")
 
 
 if __name__ == "__main__":

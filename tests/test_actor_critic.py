@@ -144,7 +144,8 @@ EXPECTED_METRICS = {"actor_loss", "critic_loss", "entropy", "explained_variance"
 @pytest.mark.parametrize("env_id,shared", [("CartPole-v1", False), ("CartPole-v1", True),
                                            ("InvertedPendulum-v5", False), ("Pendulum-v1", True)])
 def test_update_metrics_finite(env_id, shared):
-    lrn = ActorCritic(make_spec(env_id, network={"shared": shared}, algo={"critic_updates": 2}), 0)
+    algo = {"critic_updates": 2, "diagnostics_every": 1}
+    lrn = ActorCritic(make_spec(env_id, network={"shared": shared}, algo=algo), 0)
     before = {k: p.clone() for k, p in lrn.net.named_parameters()}
     for _ in range(2):
         m = lrn.update()
@@ -166,9 +167,30 @@ def test_continuous_actions_clipped_for_env_only():
 
 def test_no_baseline_has_larger_gradient_variance():
     def var(use_baseline):
-        lrn = ActorCritic(make_spec(algo={"use_baseline": use_baseline, "rollout_steps": 32}, num_envs=8), 0)
+        algo = {"use_baseline": use_baseline, "rollout_steps": 32, "diagnostics_every": 1}
+        lrn = ActorCritic(make_spec(algo=algo, num_envs=8), 0)
         return np.mean([lrn.update()["actor_grad_var"] for _ in range(3)])
     assert var(False) > 10 * var(True)
+
+
+def test_grad_stats_only_every_k_updates_and_training_unchanged():
+    grad_keys = {"actor_grad_var", "actor_grad_snr"}
+    every = {k: ActorCritic(make_spec(algo={"diagnostics_every": k, "nstep": 3}), 0) for k in (1, 3)}
+    m = {k: [lrn.update() for _ in range(7)] for k, lrn in every.items()}
+    assert [i for i, row in enumerate(m[3]) if grad_keys <= set(row)] == [0, 3, 6]
+    assert all(not grad_keys & set(row) for i, row in enumerate(m[3]) if i % 3)
+    for i, (row1, row3) in enumerate(zip(m[1], m[3])):  # the same run: the statistics use no RNG
+        assert row3 == {k: v for k, v in row1.items() if i % 3 == 0 or k not in grad_keys}
+    for (k, p), q in zip(every[1].net.state_dict().items(), every[3].net.state_dict().values()):
+        assert torch.equal(p, q), k
+
+
+def test_nstep_at_least_the_rollout_reuses_the_returns():
+    lrn = ActorCritic(make_spec(algo={"nstep": 8}), 0)  # rollout_steps 8
+    b = lrn.collect_rollout()
+    values = torch.randn(9, 4)
+    targets, _, returns = lrn.targets_and_advantages(b, values)
+    assert targets is returns
 
 
 def test_nan_loss_raises_before_the_step():
