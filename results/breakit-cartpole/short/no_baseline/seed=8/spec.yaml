@@ -28,6 +28,7 @@ algo:
   use_baseline: false
   entropy_coef: 0.0
   max_grad_norm: 0.5
+  diagnostics_every: 10
 network:
   hidden:
   - 64
