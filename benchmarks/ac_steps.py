@@ -161,8 +161,8 @@ def main(argv=None):
           f"numpy {np.__version__}, python {platform.python_version()}, {platform.machine()}")
 
     rows = {
-        "acbook ActorCritic (as shipped, grad stats every 10th update)": lambda: bench_acbook(spec, args, True),
-        "acbook ActorCritic, grad stats every update": lambda: bench_acbook(spec, args, True, 1),
+        "acbook ActorCritic (default: grad stats every 10th update)": lambda: bench_acbook(spec, args, True, 10),
+        "acbook ActorCritic, grad stats every update (Break-It spec)": lambda: bench_acbook(spec, args, True, 1),
         "acbook ActorCritic, grad stats stubbed out (here only)": lambda: bench_acbook(spec, args, False),
         "SB3 A2C": lambda: bench_sb3(spec, args),
         "random actions, acbook's vector env": lambda: bench_random_acbook(spec, args),
@@ -179,7 +179,7 @@ def main(argv=None):
     for name, r in rates.items():
         print(f"{name:62s} {med[name]:9.0f}  ({', '.join(f'{x:.0f}' for x in r)})")
     sb3 = med["SB3 A2C"]
-    print(f"ratio acbook / SB3, as shipped:        {med[next(iter(rows))] / sb3:.2f}")
+    print(f"ratio acbook / SB3, default settings:  {med[next(iter(rows))] / sb3:.2f}")
     print(f"ratio acbook / SB3, grad stats every update: {med[list(rows)[1]] / sb3:.2f}")
     print(f"ratio acbook / SB3, grad stats stubbed: {med[list(rows)[2]] / sb3:.2f}")
 

@@ -25,6 +25,7 @@ algo:
   use_baseline: true
   entropy_coef: 0.0
   max_grad_norm: 0.5
+  diagnostics_every: 1    # the lab measures: per-env gradient statistics on every update (default 10)
 network:
   hidden: [64, 64]
   activation: tanh
