@@ -28,7 +28,7 @@ algo:
   use_baseline: true
   entropy_coef: 0.0
   max_grad_norm: 0.5
-  diagnostics_every: 10
+  diagnostics_every: 1
 network:
   hidden:
   - 64
