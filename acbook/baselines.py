@@ -13,19 +13,11 @@ from __future__ import annotations
 
 import torch
 
+from acbook.tabular import _tensor as _f64  # float64, finite, with a named error
+
 __all__ = ["estimator_moments", "estimator_variance", "optimal_baseline", "score_matrix", "softmax_scores"]
 
 _ATOL = 1e-9
-
-
-def _f64(x, name: str) -> torch.Tensor:
-    try:
-        t = torch.as_tensor(x, dtype=torch.float64)
-    except (TypeError, ValueError, RuntimeError) as err:
-        raise ValueError(f"{name} must be a tensor, NumPy array or list of numbers: {err}") from None
-    if not torch.all(torch.isfinite(t)):
-        raise ValueError(f"{name} contains NaN or infinite entries")
-    return t
 
 
 def _inputs(probs, scores, q):
