@@ -94,6 +94,17 @@ def _labels(labels, n: int, name: str) -> tuple:
     return labels
 
 
+def _index(x, labels, n: int, kind: str) -> int:
+    """``x`` as an index in [0, n), given as an integer or as one of ``labels``."""
+    if isinstance(x, numbers.Integral) and not isinstance(x, bool):
+        if not 0 <= x < n:
+            raise ValueError(f"{kind} index {x} out of range [0, {n})")
+        return int(x)
+    if x in labels:
+        return labels.index(x)
+    raise ValueError(f"unknown {kind} {x!r}; {kind}s are {list(labels)}")
+
+
 class FiniteMDP:
     """A finite MDP (P [S, A, S], R [S, A], gamma, terminal states). See chapter 2.
 
@@ -135,23 +146,11 @@ class FiniteMDP:
 
     def state_index(self, s) -> int:
         """Index of state ``s``, given as an index or as a label from ``mdp.states``."""
-        if isinstance(s, numbers.Integral) and not isinstance(s, bool):
-            if not 0 <= s < self.num_states:
-                raise ValueError(f"state index {s} out of range [0, {self.num_states})")
-            return int(s)
-        if s in self.states:
-            return self.states.index(s)
-        raise ValueError(f"unknown state {s!r}; states are {list(self.states)}")
+        return _index(s, self.states, self.num_states, "state")
 
     def action_index(self, a) -> int:
         """Index of action ``a``, given as an index or as a label from ``mdp.actions``."""
-        if isinstance(a, numbers.Integral) and not isinstance(a, bool):
-            if not 0 <= a < self.num_actions:
-                raise ValueError(f"action index {a} out of range [0, {self.num_actions})")
-            return int(a)
-        if a in self.actions:
-            return self.actions.index(a)
-        raise ValueError(f"unknown action {a!r}; actions are {list(self.actions)}")
+        return _index(a, self.actions, self.num_actions, "action")
 
     def _terminal_mask(self, terminal) -> torch.Tensor:
         S = self.num_states

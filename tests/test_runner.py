@@ -1,10 +1,7 @@
 """Runner and artifacts with a deterministic fake learner (tests/fake_learner.py)."""
 
-import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -20,6 +17,7 @@ TESTS = Path(__file__).parent
 FAKE = "fake_learner:FakeLearner"
 sys.path.insert(0, str(TESTS))
 import fake_learner  # noqa: E402
+from killing import run_and_kill  # noqa: E402
 
 SPEC = {
     "id": "fake-test",
@@ -185,27 +183,14 @@ def test_resume_after_sigkill_equals_uninterrupted(tmp_path, fake):
     """A real process killed with SIGKILL mid-run, then resumed, matches an uninterrupted run."""
     spec_dict = dict(SPEC, train={"total_steps": 1200, "checkpoint_every": 7, "log_every": 3})
     spec_path = write_spec(tmp_path, spec_dict)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]),
-               ACBOOK_FAKE_SLEEP="0.02")
-    cmd = [sys.executable, "-m", "acbook", "run", str(spec_path), "--profile", "short", "--seed", "0",
-           "--results", str(tmp_path / "killed"), "--learner", FAKE, "--no-progress"]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     d = tmp_path / "killed" / "fake-test" / "short" / "baseline" / "seed=0"
-    deadline = time.time() + 120
-    try:
-        while time.time() < deadline:   # wait for a checkpoint and rows written after it
-            if (d / "ckpt" / "last.pt").exists() and (d / "updates.csv").exists():
-                if len(read_csv(d / "updates.csv")) >= 10 and proc.poll() is None:
-                    break
-            if proc.poll() is not None:
-                pytest.fail(f"the run ended before it could be killed:\n{proc.stdout.read().decode()}")
-            time.sleep(0.05)
-        else:
-            pytest.fail("no checkpoint within the deadline")
-        os.kill(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait()
-    assert proc.returncode == -signal.SIGKILL
+
+    def ready():  # a checkpoint and rows written after it
+        return ((d / "ckpt" / "last.pt").exists() and (d / "updates.csv").exists()
+                and len(read_csv(d / "updates.csv")) >= 10)
+
+    run_and_kill([spec_path, "--profile", "short", "--seed", "0", "--results", tmp_path / "killed",
+                  "--learner", FAKE, "--no-progress"], ready, sleep="0.02", poll=0.05)
     ckpt = torch.load(d / "ckpt" / "last.pt", weights_only=False)
     assert ckpt["rows"]["updates"] < len(read_csv(d / "updates.csv"))   # rows past the checkpoint exist
     assert read_json(d / "run.json")["status"] == "running"

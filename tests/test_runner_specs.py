@@ -1,11 +1,6 @@
 """Every spec in specs/ validates and runs its smoke profile; the real learner resumes exactly."""
 
 import importlib.util
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -14,9 +9,9 @@ import yaml
 from acbook.artifacts import read_csv, read_json
 from acbook.runner import run_seed
 from acbook.spec import load_spec, resolve, resolve_all
+from killing import run_and_kill
 
 ROOT = Path(__file__).parent.parent
-TESTS = Path(__file__).parent
 SPECS = sorted((ROOT / "specs").glob("*.yaml"))
 has_learner = importlib.util.find_spec("acbook.actor_critic") is not None
 needs_learner = pytest.mark.skipif(not has_learner, reason="acbook/actor_critic.py is not written yet")
@@ -69,28 +64,16 @@ SPEC = {
 def test_real_learner_resumes_after_sigkill_to_the_same_numbers(tmp_path):
     spec_path = tmp_path / "spec.yaml"
     spec_path.write_text(yaml.safe_dump(SPEC))
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]),
-               ACBOOK_FAKE_SLEEP="0.01")
-    cmd = [sys.executable, "-m", "acbook", "run", str(spec_path), "--results", str(tmp_path / "killed"),
-           "--learner", "slow_learner:SlowActorCritic", "--no-progress"]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     d = tmp_path / "killed" / "cartpole-resume" / "smoke" / "baseline" / "seed=3"
-    deadline = time.time() + 120
-    try:
-        while time.time() < deadline:   # a checkpoint (update 10, 20, ...) and rows past it
-            if proc.poll() is not None:
-                pytest.fail(f"the run ended before it could be killed:\n{proc.stdout.read().decode()}")
-            if (d / "ckpt" / "last.pt").exists() and (d / "updates.csv").exists():
-                rows = read_csv(d / "updates.csv")
-                if rows and rows[-1]["update"] % 10 == 5 and rows[-1]["update"] > 20:
-                    break
-            time.sleep(0.01)
-        else:
-            pytest.fail("no checkpoint within the deadline")
-        os.kill(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait()
-    assert proc.returncode == -signal.SIGKILL
+
+    def ready():  # a checkpoint (update 10, 20, ...) and rows past it
+        if not ((d / "ckpt" / "last.pt").exists() and (d / "updates.csv").exists()):
+            return False
+        rows = read_csv(d / "updates.csv")
+        return bool(rows) and rows[-1]["update"] % 10 == 5 and rows[-1]["update"] > 20
+
+    run_and_kill([spec_path, "--results", tmp_path / "killed", "--learner", "slow_learner:SlowActorCritic",
+                  "--no-progress"], ready, sleep="0.01", poll=0.01)
 
     import torch
 
