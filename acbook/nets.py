@@ -58,12 +58,16 @@ class ActorCriticNet(nn.Module):
     when stepping the env). ``shared=True`` puts one backbone under a policy head and a value head
     (A3C style); :meth:`actor_parameters` and :meth:`critic_parameters` then both contain the
     backbone, so each optimizer moves it (the interference chapter 8 warns about).
+    ``hidden_dtype=torch.bfloat16`` runs the hidden layers' matmuls in bfloat16; the heads (the
+    policy's mean or logits, V), the log-std and every parameter stay float32 (see
+    :func:`hidden_matmul_dtype`; chapter 9).
     """
 
     def __init__(self, observation_space: gym.Space, action_space: gym.Space, *, hidden: Sequence[int] = (64, 64),
                  activation: str = "tanh", shared: bool = False, init: str = "orthogonal",
-                 log_std_init: float = 0.0):
+                 log_std_init: float = 0.0, hidden_dtype: torch.dtype = torch.float32):
         super().__init__()
+        self.hidden_dtype = hidden_matmul_dtype(hidden_dtype)
         if not isinstance(observation_space, gym.spaces.Box):
             raise TypeError(f"ActorCriticNet: observations must be a Box space, got {observation_space}")
         obs_dim = int(np.prod(observation_space.shape))
@@ -85,29 +89,42 @@ class ActorCriticNet(nn.Module):
         else:
             self.actor = mlp(obs_dim, hidden, out_dim, out_gain=POLICY_GAIN, **kw)
             self.critic = mlp(obs_dim, hidden, 1, out_gain=VALUE_GAIN, **kw)
+        # (body, head) of each output, kept out of the module tree (no new state_dict keys)
+        self._policy_parts = (self.backbone, self.policy_head) if shared else (self.actor[:-1], self.actor[-1])
+        self._value_parts = (self.backbone, self.value_head) if shared else (self.critic[:-1], self.critic[-1])
 
     @classmethod
-    def from_spec(cls, observation_space: gym.Space, action_space: gym.Space, network) -> "ActorCriticNet":
+    def from_spec(cls, observation_space: gym.Space, action_space: gym.Space, network,
+                  hidden_dtype: torch.dtype = torch.float32) -> "ActorCriticNet":
         """The network a spec's ``network`` section describes (hidden, activation, shared, init, log_std_init)."""
         return cls(observation_space, action_space, hidden=network.hidden, activation=network.activation,
-                   shared=network.shared, init=network.init, log_std_init=network.log_std_init)
+                   shared=network.shared, init=network.init, log_std_init=network.log_std_init,
+                   hidden_dtype=hidden_dtype)
 
     def _flat(self, obs: torch.Tensor) -> torch.Tensor:
         return obs if len(self.obs_shape) == 1 else obs.flatten(start_dim=obs.dim() - len(self.obs_shape))
 
-    def dist(self, obs: torch.Tensor) -> Categorical | DiagGaussian:
-        """π_θ(·|s) for a batch of observations ``[..., obs_dim]``."""
-        obs = self._flat(obs)
-        out = self.policy_head(self.backbone(obs)) if self.shared else self.actor(obs)
+    def _run(self, parts, obs: torch.Tensor, dtype: torch.dtype | None) -> torch.Tensor:
+        """head(body(obs)), the body's matmuls in ``dtype`` (None: ``hidden_dtype``), the head in float32."""
+        body, head = parts
+        dtype = self.hidden_dtype if dtype is None else dtype
+        if dtype == torch.float32:
+            return head(body(obs))
+        with torch.autocast(obs.device.type, dtype=dtype):
+            h = body(obs)
+        return head(h.to(head.weight.dtype))
+
+    def dist(self, obs: torch.Tensor, dtype: torch.dtype | None = None) -> Categorical | DiagGaussian:
+        """π_θ(·|s) for a batch of observations ``[..., obs_dim]``; ``dtype`` overrides
+        ``hidden_dtype`` for this call (PPO collects in float32: a batch of N gains nothing)."""
+        out = self._run(self._policy_parts, self._flat(obs), dtype)
         return Categorical(out) if self.discrete else DiagGaussian(out, self.log_std)
 
     forward = dist  # so torch.func.functional_call(net, params, (obs,)) gives π_θ(·|s)
 
-    def value(self, obs: torch.Tensor) -> torch.Tensor:
-        """V_φ(s), shape ``obs.shape[:-1]``."""
-        obs = self._flat(obs)
-        out = self.value_head(self.backbone(obs)) if self.shared else self.critic(obs)
-        return out.squeeze(-1)
+    def value(self, obs: torch.Tensor, dtype: torch.dtype | None = None) -> torch.Tensor:
+        """V_φ(s), shape ``obs.shape[:-1]``; ``dtype`` as in :meth:`dist`."""
+        return self._run(self._value_parts, self._flat(obs), dtype).squeeze(-1)
 
     def actor_parameters(self) -> dict[str, nn.Parameter]:
         """θ: everything :meth:`dist` depends on, by name (the backbone too when shared)."""

@@ -14,11 +14,11 @@ alone (what stepping costs), and that plus acbook's policy forward pass per step
 
 acbook runs the spec as written: EnvPool's threaded Humanoid-v5 (``env.backend``, extra
 acbook[fast]) with ``env.threads`` C++ threads, and ``train.threads`` torch threads while it
-learns (one while it collects). ``--backend``, ``--env-threads`` and ``--learner-threads``
-override those; with EnvPool the table adds rows for its envs alone. SB3 keeps its DummyVecEnv.
+learns (one while it collects). ``--backend``, ``--env-threads``, ``--learner-threads`` and
+``--hidden-dtype`` (``algo.hidden_dtype`` of the learning phase) override those; with EnvPool the table adds rows for its envs alone. SB3 keeps its DummyVecEnv.
 
     .venv/bin/python benchmarks/ppo_steps.py [--rounds 3] [--backend gymnasium]
-        [--env-threads 2] [--learner-threads 1]
+        [--env-threads 2] [--learner-threads 1] [--hidden-dtype bfloat16]
 
 Needs stable-baselines3 (benchmarks/requirements.txt), not a dependency of acbook.
 """
@@ -143,6 +143,8 @@ def main(argv=None):
     p.add_argument("--env-threads", type=int, default=None, help="EnvPool worker threads (default: env.threads)")
     p.add_argument("--learner-threads", type=int, default=None,
                    help="torch threads in acbook's learning phase (default: train.threads)")
+    p.add_argument("--hidden-dtype", choices=["float32", "bfloat16"], default=None,
+                   help="algo.hidden_dtype of acbook's learning phase (default: the spec's)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     import gymnasium
@@ -151,6 +153,9 @@ def main(argv=None):
     ours_spec = resolve(load_spec(specs_dir() / "ppo-humanoid.yaml"), args.profile)
     ours_spec = with_backend(ours_spec, args.backend or ours_spec.env.backend,
                              args.env_threads or ours_spec.env.threads)
+    if args.hidden_dtype:
+        ours_spec = ours_spec.model_copy(update={"algo": ours_spec.algo.model_copy(
+            update={"hidden_dtype": args.hidden_dtype})})
     learner_threads = args.learner_threads or ours_spec.train.threads
     spec = with_backend(ours_spec, "gymnasium", 2)   # SB3's envs and the ceilings: gymnasium's
     batch = spec.env.num_envs * spec.algo.rollout_steps
@@ -163,7 +168,7 @@ def main(argv=None):
     backend = ours_spec.env.backend
     print(f"acbook: env.backend {backend}" + (f" ({ours_spec.env.threads} EnvPool threads)"
           if backend == "envpool" else "") + f", learning-phase torch threads {learner_threads} "
-          f"(collection: 1); SB3: DummyVecEnv, torch threads {args.threads}")
+          f"(collection: 1), hidden layers {ours_spec.algo.hidden_dtype} while learning; SB3: DummyVecEnv, torch threads {args.threads}")
     # as the runner does: train.threads torch threads (acbook's collection drops to one by itself)
     ours = Library("acbook", with_threads(ours_spec, learner_threads), args.seed, learner_threads)
     theirs = Library("sb3", spec, args.seed, args.threads)
@@ -172,7 +177,7 @@ def main(argv=None):
     if backend == "envpool":
         rows["EnvPool envs alone (random actions)"] = []
         rows["EnvPool envs + acbook policy forward"] = []
-    policy = PPO(with_backend(spec, "gymnasium", 2), args.seed).net.dist   # an untrained policy of the same shape
+    policy = PPO(with_backend(spec, "gymnasium", 2), args.seed).policy   # untrained, as it collects
     for _ in range(args.rounds):
         rows["acbook PPO"].append(batch / ours.update_seconds())
         rows["SB3 PPO"].append(batch / theirs.update_seconds())

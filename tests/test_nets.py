@@ -97,3 +97,30 @@ def test_categorical_sampling_frequencies():
     d = Categorical(probs.log().expand(20000, 3))
     freq = torch.bincount(d.sample(torch.Generator().manual_seed(0)), minlength=3).float() / 20000
     assert torch.allclose(freq, probs, atol=0.015)
+
+
+@pytest.mark.parametrize("shared", [False, True])
+def test_bfloat16_hidden_layers_keep_heads_and_parameters_float32(shared):
+    obs_space, act_space = gym.spaces.Box(-1, 1, (7,)), gym.spaces.Box(-1, 1, (3,))
+    torch.manual_seed(0)
+    f32 = ActorCriticNet(obs_space, act_space, hidden=(32, 32), shared=shared)
+    bf16 = ActorCriticNet(obs_space, act_space, hidden=(32, 32), shared=shared, hidden_dtype=torch.bfloat16)
+    bf16.load_state_dict(f32.state_dict())  # same keys: the body/head split adds none
+    obs = torch.randn(64, 7)
+    # float32: exactly the plain stack
+    mean = (f32.policy_head(f32.backbone(obs)) if shared else f32.actor(obs))
+    assert torch.equal(f32.dist(obs).mean, mean)
+    d, v = bf16.dist(obs), bf16.value(obs)
+    assert d.mean.dtype == v.dtype == torch.float32 and all(p.dtype == torch.float32 for p in bf16.parameters())
+    # the hidden activations rounded to bfloat16 (8-bit mantissa): close to float32, not equal
+    assert torch.allclose(d.mean, f32.dist(obs).mean, atol=2e-2) and not torch.equal(d.mean, f32.dist(obs).mean)
+    assert torch.allclose(v, f32.value(obs), atol=5e-2, rtol=2e-2)
+    # a per-call override runs the same net in float32
+    assert torch.equal(bf16.dist(obs, dtype=torch.float32).mean, f32.dist(obs).mean)
+    (d.log_prob(d.sample()).sum() + v.sum()).backward()
+    assert all(p.grad is not None and p.grad.dtype == torch.float32 for p in bf16.parameters())
+
+
+def test_hidden_dtype_must_be_float32_or_bfloat16():
+    with pytest.raises(ValueError, match="hidden_dtype: expected torch.float32 or torch.bfloat16"):
+        ActorCriticNet(gym.spaces.Box(-1, 1, (2,)), gym.spaces.Discrete(2), hidden_dtype=torch.float16)

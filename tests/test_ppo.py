@@ -215,3 +215,33 @@ def test_train_threads_while_learning_and_one_thread_while_collecting(tmp_path):
     before = torch.get_num_threads()
     assert run_seed(spec, 0, profile="smoke", results=tmp_path, progress=False).status == "finished"
     assert torch.get_num_threads() == before            # the runner puts the caller's threads back
+
+
+def test_bfloat16_learning_phase_float32_collection():
+    """hidden_dtype bfloat16: the rollout is sampled in float32 (batches of N), log π_old is
+    recomputed in the learning arithmetic, so every ratio starts at 1; the run stays seeded."""
+    lrn = make("Pendulum-v1", seed=3, hidden_dtype="bfloat16")
+    assert lrn.net.hidden_dtype == torch.bfloat16 and make().net.hidden_dtype == torch.float32  # the default
+    seen = []
+    policy = lrn.policy
+
+    def spy(obs):
+        d = policy(obs)
+        seen.append(torch.equal(d.mean, lrn.net.dist(obs, dtype=torch.float32).mean))
+        return d
+
+    lrn.epoch_log = []
+    collect = lrn.loop.collect
+    lrn.loop.collect = lambda _p, *a, **k: collect(spy, *a, **k)
+    m = lrn.update()
+    assert seen and all(seen) and all(np.isfinite(v) for v in m.values())
+    first = lrn.epoch_log[0]["ratio"]
+    assert torch.allclose(first, torch.ones_like(first), atol=1e-6)
+    again = make("Pendulum-v1", seed=3, hidden_dtype="bfloat16")
+    assert again.update() == make("Pendulum-v1", seed=3, hidden_dtype="bfloat16").update()
+
+
+def test_hidden_dtype_is_float32_or_bfloat16():
+    with pytest.raises(SpecError) as e:
+        resolve(parse_spec(__import__("yaml").safe_dump(spec_dict(hidden_dtype="float16"))), "smoke")
+    assert any(p.endswith("algo.hidden_dtype") for p, _ in e.value.errors), e.value.errors

@@ -53,6 +53,7 @@ class PPOAlgo(_Section):
     target_kl: PosFloat | None = None        # stop the epochs once approx KL exceeds it (None: off)
     norm_adv: Bool = True                    # normalize advantages per minibatch
     log_advantages: Bool = False             # also log the raw advantages' mean and sign, V and its targets
+    hidden_dtype: Literal["float32", "bfloat16"] = "float32"  # the hidden layers' matmuls (bfloat16: AMX)
 
 
 def _ppo_checks(spec) -> list[tuple[str, str]]:

@@ -29,6 +29,7 @@ training trajectory unchanged.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
@@ -85,10 +86,11 @@ class PPO(LearnerBase):
         super().__init__(spec, seed, "ppo")
         env = self.loop.env
         self.net = seeded(self.seed, lambda: ActorCriticNet.from_spec(
-            env.single_observation_space, env.single_action_space, spec.network)).to(self.device)
-        self.policy = self.net.dist
+            env.single_observation_space, env.single_action_space, spec.network,
+            hidden_dtype=getattr(torch, spec.algo.hidden_dtype))).to(self.device)
+        self.policy = functools.partial(self.net.dist, dtype=torch.float32)  # collection and evaluation
         a = spec.algo
-        self.opt = torch.optim.Adam(self.net.parameters(), lr=a.lr, eps=1e-5)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=a.lr, eps=1e-5, foreach=True)
         self.batch = a.rollout_steps * self.loop.num_envs
         self.total_updates = max(1, math.ceil(spec.train.total_steps / self.batch))
         self.epoch_log: list[dict] | None = None  # a list: record epoch_stats in every update
@@ -105,17 +107,20 @@ class PPO(LearnerBase):
         lr = self.learning_rate()
         for group in self.opt.param_groups:
             group["lr"] = lr
-        b = self.loop.collect(self.net.dist, a.rollout_steps, self.generator)
+        b = self.loop.collect(self.policy, a.rollout_steps, self.generator)
         with torch.no_grad():
             values = self.net.value(b.obs)  # [T+1, N]: the collecting critic
+            if self.net.hidden_dtype != torch.float32:  # log π_old in the arithmetic the ratio uses
+                b.log_probs = self.net.dist(b.states).log_prob(b.actions)
         adv, returns = gae(b.rewards, values, b.terminated, b.truncated, gamma=a.gamma, lam=a.lam)
         flat = _Flat(b, adv, returns, values[:-1])
         stats, epochs = [], 0
         self._log_epoch(flat, 0)
         for epochs in range(1, a.epochs + 1):
             order = torch.randperm(self.batch, generator=self.generator, device=self.device)
-            for idx in order.split(a.minibatch_size):
-                stats.append(self.minibatch_step(flat, idx))
+            shuffled = flat[order]  # one gather per epoch; the minibatches are slices of it
+            for start in range(0, self.batch, a.minibatch_size):
+                stats.append(self.minibatch_step(shuffled[start:start + a.minibatch_size]))
             self._log_epoch(flat, epochs)
             if a.target_kl is not None and stats[-1]["approx_kl"] > a.target_kl:
                 break  # the policy has moved far enough from the one that collected the batch
@@ -125,22 +130,21 @@ class PPO(LearnerBase):
         return {**mean, "explained_variance": explained_variance(values[:-1], returns, b.mask).item(),
                 "lr": lr, "epochs": epochs, "valid_frac": b.mask.float().mean().item(), **extra}
 
-    def minibatch_step(self, f: "_Flat", idx: torch.Tensor) -> dict[str, float]:
+    def minibatch_step(self, f: "_Flat") -> dict[str, float]:
         """One Adam step on the clipped surrogate, the (clipped) value loss and the entropy bonus."""
-        a, m = self.spec.algo, f.mask[idx]
-        dist = self.net.dist(f.states[idx])
-        logp = dist.log_prob(f.actions[idx])
-        adv = normalized(f.adv[idx], m) if a.norm_adv else f.adv[idx]
-        policy_loss = ppo_clip_loss(logp, f.logp_old[idx], adv, a.clip_eps, mask=m)
-        value_loss = ppo_value_loss(self.net.value(f.states[idx]), f.values_old[idx], f.returns[idx],
-                                    a.vf_clip, mask=m)
+        a, m = self.spec.algo, f.mask
+        dist = self.net.dist(f.states)
+        logp = dist.log_prob(f.actions)
+        adv = normalized(f.adv, m) if a.norm_adv else f.adv
+        policy_loss = ppo_clip_loss(logp, f.logp_old, adv, a.clip_eps, mask=m)
+        value_loss = ppo_value_loss(self.net.value(f.states), f.values_old, f.returns, a.vf_clip, mask=m)
         entropy = dist.entropy()[m].mean()
         loss = policy_loss + a.vf_coef * value_loss - a.ent_coef * entropy
         clipped_step(self.opt, self.net.parameters(), loss, a.max_grad_norm,
                      f"update {self.updates + 1}: PPO")
         return {"policy_loss": policy_loss.item(), "value_loss": value_loss.item(),
-                "entropy": entropy.item(), "approx_kl": approx_kl(logp, f.logp_old[idx], m).item(),
-                "clip_frac": clip_fraction(logp, f.logp_old[idx], a.clip_eps, m).item()}
+                "entropy": entropy.item(), "approx_kl": approx_kl(logp, f.logp_old, m).item(),
+                "clip_frac": clip_fraction(logp, f.logp_old, a.clip_eps, m).item()}
 
     def _log_epoch(self, f: "_Flat", epoch: int) -> None:
         if self.epoch_log is not None:
@@ -167,11 +171,22 @@ class PPO(LearnerBase):
 
 
 class _Flat:
-    """A rollout flattened over (T, N) into the [T·N] arrays the minibatches index."""
+    """A rollout flattened over (T, N) into the [T·N] arrays the minibatches index: ``flat[idx]``
+    gathers the rows ``idx`` of every array, ``flat[i:j]`` slices them."""
 
-    def __init__(self, b: Rollout, adv, returns, values_old):
+    FIELDS = ("states", "actions", "logp_old", "mask", "adv", "returns", "values_old")
+
+    def __init__(self, b: Rollout | None, adv=None, returns=None, values_old=None):
+        if b is None:
+            return
         n = b.rewards.numel()
         self.states = b.states.reshape(n, *b.states.shape[2:])
         self.actions = b.actions.reshape(n, *b.actions.shape[2:])
         self.logp_old, self.mask = b.log_probs.reshape(n), b.mask.reshape(n)
         self.adv, self.returns, self.values_old = adv.reshape(n), returns.reshape(n), values_old.reshape(n)
+
+    def __getitem__(self, idx) -> "_Flat":
+        out = _Flat(None)
+        for k in self.FIELDS:
+            setattr(out, k, getattr(self, k)[idx])
+        return out
