@@ -169,7 +169,11 @@ def _draw(ax, series, *, refs=(), vlines=(), hlines=(), logx=False, logy=False, 
     """Draw ``series`` (dicts, see :func:`curves`) and the guides on one axis."""
     for s in series:
         kw = {k: s[k] for k in ("color", "lw", "ms", "alpha", "label") if k in s}
-        (line,) = ax.plot(_np(s["x"]), _np(s["y"]), s.get("style", "-"), **kw)
+        if "yerr" in s:  # markers with error bars (a published figure's mean ± sd)
+            line = ax.errorbar(_np(s["x"]), _np(s["y"]), yerr=_np(s["yerr"]), fmt=s.get("style", "o"),
+                               capsize=3, **kw).lines[0]
+        else:
+            (line,) = ax.plot(_np(s["x"]), _np(s["y"]), s.get("style", "-"), **kw)
         if "band" in s:
             lo, hi = s["band"]
             ax.fill_between(_np(s["x"]), _np(lo), _np(hi), color=line.get_color(),
@@ -199,7 +203,8 @@ def curves(series, *, xlabel, ylabel, refs=(), logx=False, logy=False, ylim=None
 
     ``series`` is a list of dicts with ``x``, ``y`` and optional ``label``, ``style`` (matplotlib
     format string, default "-"), ``color``, ``lw``, ``ms``, ``alpha``, and ``band`` = (low, high),
-    a shaded band in the line's colour (``band_label`` names it in the legend). ``refs`` are
+    a shaded band in the line's colour (``band_label`` names it in the legend), or ``yerr``, error
+    bars at the markers (a published figure's mean ± sd). ``refs`` are
     legend-only entries ``(label, style)``; ``vlines``/``hlines`` are ``(position, color, style)``
     guides.
     """

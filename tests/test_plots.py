@@ -77,6 +77,16 @@ def test_a_plot_renders_as_one_transparent_png():
     assert "acbook plot" in repr(plot)
 
 
+def test_curves_error_bars_span_mean_plus_minus_yerr():
+    fig = plots.curves([{"x": [2.0, 3.0], "y": [10.0, 20.0], "yerr": [1.0, 4.0], "style": "s", "label": "pub"}],
+                       xlabel="x", ylabel="y")
+    (bars,) = [c for c in fig.axes[0].collections if len(c.get_segments()) == 2]
+    spans = sorted((seg[:, 1].min(), seg[:, 1].max()) for seg in bars.get_segments())
+    assert spans == [(9.0, 11.0), (16.0, 24.0)]
+    np.testing.assert_array_equal(_lines(fig)[0].get_ydata(), [10.0, 20.0])
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["pub"]
+
+
 def test_curves_band_fills_between_the_given_bounds():
     x = np.arange(4.0)
     fig = plots.curves([{"x": x, "y": x, "band": (x - 1, x + 2), "band_label": "band", "label": "mid"}],
