@@ -184,11 +184,14 @@ def cmd_verify(a: argparse.Namespace) -> int:
     resolve(sf, a.profile)
 
     def show(v):
-        print(f"{'identical' if v.same else 'DIFFERS':<9} {v.run_dir}: {v.detail}", flush=True)
+        word = ("identical" if v.identical else "rounding") if v.same else "DIFFERS"
+        print(f"{word:<9} {v.run_dir}: {v.detail}", flush=True)
 
     verdicts = verify(sf, a.profile, Path(_results(a)), a.sample, on_verdict=show, max_steps=a.max_steps)
     bad = sum(not v.same for v in verdicts)
-    print(f"{len(verdicts) - bad} of {len(verdicts)} re-run seeds identical to the committed results")
+    rounding = sum(v.same and not v.identical for v in verdicts)
+    print(f"{len(verdicts) - bad - rounding} of {len(verdicts)} re-run seeds identical to the committed results"
+          + (f", {rounding} the same up to float rounding (other CPU kernels)" if rounding else ""))
     return 1 if bad else 0
 
 

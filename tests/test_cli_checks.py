@@ -137,6 +137,61 @@ def test_verify_max_steps_reruns_a_prefix_and_compares_only_that(project, capsys
     assert info.value.code == 2 and "expected a whole number of env steps >= 1, got '0'" in capsys.readouterr().err
 
 
+def _scale_first_eval(d: Path, factor: float) -> str:
+    """Multiply the committed eval at step 0 by ``factor`` (checksums kept consistent); its new line."""
+    lines = (d / "evals.csv").read_text().splitlines(keepends=True)
+    cells = lines[1].rstrip("\n").split(",")
+    cells[1] = repr(float(cells[1]) * factor)
+    lines[1] = ",".join(cells) + "\n"
+    (d / "evals.csv").write_text("".join(lines))
+    write_json(d / "run.json", dict(read_json(d / "run.json"), checksums=checksums(d)))
+    return lines[1].strip()
+
+
+def test_runs_record_their_cpu_kernels(project):
+    from acbook.kernels import cpu_kernels
+
+    assert main(["run", str(project), "--seed", "0", "--no-progress"]) == 0
+    info = read_json(project.parent.parent / "results" / "fake-test" / "smoke" / "baseline" / "seed=0" / "run.json")
+    assert info["kernels"] == [cpu_kernels()] == [info["provenance"]["machine"]["kernels"]]
+    assert set(cpu_kernels()) == {"cpu_capability", "bfloat16_native"}
+
+
+def test_verify_on_other_cpu_kernels_accepts_float_rounding_and_nothing_more(project, capsys):
+    from acbook.kernels import cpu_kernels
+
+    assert main(["run", str(project), "--seed", "0", "--no-progress"]) == 0
+    d = project.parent.parent / "results" / "fake-test" / "smoke" / "baseline" / "seed=0"
+    other = {"cpu_capability": "OTHER", "bfloat16_native": True}
+    write_json(d / "run.json", dict(read_json(d / "run.json"), kernels=[other]))
+    first_row = int((d / "updates.csv").read_text().splitlines()[1].split(",")[1])
+    _scale_first_eval(d, 1 + 1e-7)                       # what another CPU's sums could give
+    capsys.readouterr()
+    assert main(["verify", str(project), "--profile", "smoke"]) == 0
+    out = capsys.readouterr().out
+    here = cpu_kernels()["cpu_capability"]
+    assert (f"rounding  {d}: the same up to float rounding: every number of the first {first_row:,} env steps "
+            f"within 1.0e-07 relative (CPU kernels of the committed run: OTHER with native bfloat16; here: {here}")\
+        in out
+    assert "0 of 1 re-run seeds identical to the committed results, 1 the same up to float rounding" in out
+
+    line = _scale_first_eval(d, 1 + 1e-2)                # what another computation gives
+    assert main(["verify", str(project), "--profile", "smoke"]) == 1
+    out = capsys.readouterr().out
+    assert (f"DIFFERS   {d}: {d / 'evals.csv'}: line 2, column 'mean_return' differs by 9.9e-03 relative "
+            f"(more than float rounding, 0.001): committed {line.split(',')[1]}") in out
+    assert "0 of 1 re-run seeds identical" in out and "float rounding (other" not in out
+
+
+def test_verify_on_the_committed_runs_kernels_wants_every_byte(project, capsys):
+    assert main(["run", str(project), "--seed", "0", "--no-progress"]) == 0
+    d = project.parent.parent / "results" / "fake-test" / "smoke" / "baseline" / "seed=0"
+    line = _scale_first_eval(d, 1 + 1e-7)
+    capsys.readouterr()
+    assert main(["verify", str(project), "--profile", "smoke"]) == 1
+    assert f"DIFFERS   {d}: {d / 'evals.csv'}: line 2 differs:\n  committed {line}" in capsys.readouterr().out
+
+
 def test_verify_stops_at_the_first_resume_of_an_env_that_resumes_approximately(tmp_path):
     from types import SimpleNamespace as NS
 

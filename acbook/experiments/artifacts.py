@@ -293,8 +293,9 @@ def _loaded_code_state(repo: Path) -> dict:
 
 def provenance() -> dict:
     """What produced a run: acbook version, git commit and dirty flag (of the code this process
-    loaded), package versions, machine."""
+    loaded), package versions, machine (with the CPU kernels that decide its floats' last bits)."""
     import acbook
+    from acbook.kernels import cpu_kernels
 
     repo = Path(acbook.__file__).resolve().parent.parent
     versions = {}
@@ -309,5 +310,5 @@ def provenance() -> dict:
         "packages": versions,
         "python": platform.python_version(),
         "machine": {"platform": platform.platform(), "processor": platform.machine(),
-                    "cpu_count": os.cpu_count()},
+                    "cpu_count": os.cpu_count(), "kernels": cpu_kernels()},
     }

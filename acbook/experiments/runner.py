@@ -217,13 +217,18 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
     info.update({"format": integrity.FORMAT, "spec_id": spec.id, "profile": profile, "variant": variant,
                  "seed": seed, "spec_hash": spec_hash, "learner": learner_id(spec, learner_path),
                  "learner_class": f"{cls.__module__}:{cls.__qualname__}", "status": "running", "error": None})
+    if "kernels" not in info:   # the CPU kernels of each attempt (None: an attempt that did not record them)
+        info["kernels"] = [None] if "started" in info else []
     info.setdefault("started", now())
     for k in ("ended", "checksums", "interrupted"):
         info.pop(k, None)
     info["provenance"] = provenance()  # of the latest attempt; each resume notes its commit
+    if info["provenance"]["machine"]["kernels"] not in info["kernels"]:
+        info["kernels"].append(info["provenance"]["machine"]["kernels"])
     if ckpt is not None:
         info.setdefault("resumed", []).append({"at": now(), "update": ckpt["updates"],
-                                               "git": info["provenance"]["git"]})
+                                               "git": info["provenance"]["git"],
+                                               "kernels": info["provenance"]["machine"]["kernels"]})
     atomic_write_text(run_dir / "spec.yaml", spec.to_yaml())
     write_json(rj_path, info)
 

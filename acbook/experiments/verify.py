@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,9 +23,11 @@ from acbook.experiments.artifacts import RUN_DIR_RE, _read_raw, read_csv, read_j
 from acbook.experiments.runner import run_seed
 from acbook.experiments.spec import SpecFile, resolve
 from acbook.experiments.staleness import why_stale
+from acbook.kernels import cpu_kernels, native_bfloat16
 
 BYTE_EXACT = ("episodes.csv", "evals.csv")
 TIMING_COLUMNS = ("steps_per_s",)   # wall-clock: the only cells allowed to differ
+ROUNDING_RTOL = 1e-3   # two CPUs' kernels, first update: Humanoid PPO measured 3e-4, Hopper 5e-6
 
 
 @dataclass
@@ -32,6 +35,7 @@ class Verdict:
     run_dir: str
     same: bool
     detail: str
+    identical: bool = True   # False: the same up to float rounding (another CPU's kernels)
 
 
 def committed_seeds(spec_file: SpecFile, profile: str, results: Path) -> list[tuple[str, int]]:
@@ -82,6 +86,54 @@ def first_difference(committed: Path, fresh: Path, prefix: bool = False) -> str 
     return None if same else f"{committed}: {len(ra)} rows committed, {len(rb)} in the rerun"
 
 
+def rounding_horizon(spec, committed: Path) -> int:
+    """Env steps over which a rerun on other CPU kernels must agree to float rounding: to the
+    first logged update (an on-policy run), or to the end of the random steps (an off-policy one)."""
+    rows = read_csv(committed / "updates.csv")
+    first = int(rows[0]["env_step"]) if rows else 0
+    return max(first, int(getattr(spec.algo, "learning_starts", 0) or 0))
+
+
+def _numbers(cell: str) -> list[float] | None:
+    try:
+        return [float(x) for x in cell.split()] if cell else []
+    except ValueError:
+        return None
+
+
+def within_rounding(committed: Path, fresh: Path, horizon: int, rtol: float = ROUNDING_RTOL) -> tuple[str | None, float]:
+    """(None, the largest relative difference) if every row of the three logs up to env step
+    ``horizon`` agrees with the rerun's to ``rtol`` (text cells exactly, timing columns aside);
+    else (where they first differ, that difference)."""
+    worst = 0.0
+    for name in ("episodes.csv", "evals.csv", "updates.csv"):
+        (ha, ra), (hb, rb) = _read_raw(committed / name), _read_raw(fresh / name)
+        if ha != hb:
+            return f"{committed / name}: header differs: committed {ha}, rerun {hb}", math.inf
+        step = ha.index("env_step")
+        ra, rb = [r for r in ra if int(r[step]) <= horizon], [r for r in rb if int(r[step]) <= horizon]
+        if len(ra) != len(rb):
+            return f"{committed / name}: {len(ra)} rows up to env step {horizon:,} committed, {len(rb)} in the rerun", math.inf
+        for i, (x, y) in enumerate(zip(ra, rb)):
+            for col, u, v in zip(ha, x, y):
+                if col in TIMING_COLUMNS or u == v:
+                    continue
+                nu, nv = _numbers(u), _numbers(v)
+                if nu is None or nv is None or len(nu) != len(nv):
+                    return f"{committed / name}: line {i + 2}, column {col!r}: committed {u}, rerun {v}", math.inf
+                rel = max((abs(p - q) / (max(abs(p), abs(q)) or 1.0) for p, q in zip(nu, nv)), default=0.0)
+                if rel > rtol:
+                    return (f"{committed / name}: line {i + 2}, column {col!r} differs by {rel:.1e} relative "
+                            f"(more than float rounding, {rtol:g}): committed {u}, rerun {v}"), rel
+                worst = max(worst, rel)
+    return None, worst
+
+
+def kernels_then(info: dict) -> list | None:
+    """The CPU kernels of every attempt of a committed run; None if it recorded none."""
+    return info.get("kernels")
+
+
 def exact_until(committed: Path, info: dict, spec) -> int | None:
     """Env steps up to which a rerun must reproduce the committed run: None (all of it) unless
     it was resumed with an env that resumes only approximately; then the step of its first resume."""
@@ -108,21 +160,51 @@ def verify_seed(spec_file: SpecFile, profile: str, variant: str, seed: int, resu
         why = _copy_warm_source(committed, spec, seed, scratch)
         if why:
             return Verdict(str(committed), False, f"not verifiable here: {why}")
+    here, then = cpu_kernels(), kernels_then(info)
+    same_kernels = then == [here]
+    horizon = rounding_horizon(spec, committed)
+    if (then is not None and not same_kernels) or emulates_bfloat16(spec):  # bytes cannot match, or slow here
+        max_steps = horizon if max_steps is None else min(max_steps, horizon)
     limits = [s for s in (max_steps, exact) if s is not None and s < spec.train.total_steps]
     stop = min(limits, default=None)   # None: the whole run
     r = run_seed(spec, seed, profile=profile, variant=variant, results=scratch, progress=False, stop_at=stop)
     if r.status != ("finished" if stop is None else "interrupted"):
         return Verdict(str(committed), False, f"the rerun ended {r.status}: {r.error}")
     fresh = Path(r.run_dir)
+    what = "" if stop is None else f"the first {r.env_steps:,} env steps: "
     for name in (*BYTE_EXACT, "updates.csv"):
         if not (committed / name).is_file():
             return Verdict(str(committed), False, f"{committed / name} is missing")
         diff = first_difference(committed / name, fresh / name, prefix=stop is not None)
-        if diff:
+        if diff and same_kernels:
             return Verdict(str(committed), False, diff)
-    what = "" if stop is None else f"the first {r.env_steps:,} env steps: "
+        if diff:
+            return _rounding_verdict(committed, fresh, min(horizon, r.env_steps), diff, then, here)
     return Verdict(str(committed), True, f"{what}episodes.csv, evals.csv identical; updates.csv identical "
                                          f"except {', '.join(TIMING_COLUMNS)}")
+
+
+def emulates_bfloat16(spec) -> bool:
+    """True where the spec asks for bfloat16 matmuls that this CPU would emulate (slowly)."""
+    return getattr(spec.algo, "hidden_dtype", "float32") == "bfloat16" and not native_bfloat16()
+
+
+def _kernel_names(kernels: list | None) -> str:
+    if kernels is None:
+        return "not recorded"
+    return " then ".join("not recorded" if k is None else k["cpu_capability"] + (" with native bfloat16" if
+                         k["bfloat16_native"] else "") for k in kernels)
+
+
+def _rounding_verdict(committed: Path, fresh: Path, horizon: int, diff: str, then, here) -> Verdict:
+    """The verdict on a rerun on other (or unrecorded) CPU kernels whose bytes differ."""
+    why, worst = within_rounding(committed, fresh, horizon)
+    kernels = f"CPU kernels of the committed run: {_kernel_names(then)}; here: {_kernel_names([here])}"
+    if why:
+        return Verdict(str(committed), False, f"{why} ({kernels}; the first byte difference: {diff})")
+    return Verdict(str(committed), True, identical=False, detail=(
+        f"the same up to float rounding: every number of the first {horizon:,} env steps within "
+        f"{worst:.1e} relative ({kernels}; byte-identical reruns need the committed run's kernels)"))
 
 
 def _copy_warm_source(committed: Path, spec, seed: int, scratch: Path) -> str | None:

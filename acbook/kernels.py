@@ -1,0 +1,43 @@
+"""Which CPU kernels torch runs on this machine, and what that means for bit-exact reruns.
+
+PyTorch picks its vectorized kernels (ATen's ``AVX2``, ``AVX512``, ...) and its BLAS code path by
+the CPU it finds. Two CPUs with different kernels sum in different orders, so the same seed gives
+results that agree to float rounding (about 1e-7 relative at first) but not bit for bit; in a
+chaotic control task the difference then grows until the runs part. Every run records
+:func:`cpu_kernels` (``run.json``: ``provenance.machine.kernels``) and ``acbook verify`` compares
+byte for byte only where they match. See specs/README.md.
+
+bfloat16 matmuls are fast only on CPUs with native support (AMX or AVX512-BF16); elsewhere torch
+emulates them, many times slower than float32: :func:`warn_if_emulated` says so.
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+
+import torch
+
+__all__ = ["cpu_kernels", "native_bfloat16", "warn_if_emulated"]
+
+
+@functools.cache
+def native_bfloat16() -> bool:
+    """True where this CPU multiplies bfloat16 matrices natively (AMX tiles or AVX512-BF16)."""
+    cpu = torch.cpu
+    return bool(cpu._is_amx_tile_supported() or cpu._is_avx512_bf16_supported())
+
+
+@functools.cache
+def cpu_kernels() -> dict:
+    """``{"cpu_capability": "AVX2" | "AVX512" | ..., "bfloat16_native": bool}`` for this machine."""
+    return {"cpu_capability": torch.backends.cpu.get_cpu_capability(), "bfloat16_native": native_bfloat16()}
+
+
+def warn_if_emulated(dtype: torch.dtype, key: str) -> None:
+    """Warn (once per key) when ``key`` asks for bfloat16 matmuls on a CPU that emulates them."""
+    if dtype == torch.bfloat16 and not native_bfloat16():
+        warnings.warn(f"{key}: bfloat16 on a CPU without native bfloat16 matmuls (no AMX or AVX512-BF16; "
+                      f"kernels {torch.backends.cpu.get_cpu_capability()}): torch emulates them, many times "
+                      "slower than float32. Set it to float32 on this machine (the results then differ "
+                      "from bfloat16 runs).", RuntimeWarning, stacklevel=3)
