@@ -85,6 +85,15 @@ def _stopped(results: list, total: int) -> int:
     return signals.exit_code(sig)
 
 
+def _note_emulation(specs) -> None:
+    """Say (stderr) when a spec's bfloat16 would be emulated, slowly, on this CPU."""
+    from acbook.kernels import emulation_note
+
+    for note in dict.fromkeys(emulation_note(getattr(s.algo, "hidden_dtype", "float32")) for s in specs):
+        if note:
+            print(f"note: {note}", file=sys.stderr)
+
+
 def cmd_run(a: argparse.Namespace) -> int:
     from acbook.experiments import signals
     from acbook.experiments.runner import RunResult, check_run_dir, run_dir_for, run_seed
@@ -92,6 +101,7 @@ def cmd_run(a: argparse.Namespace) -> int:
     sf = _load(a.spec)
     spec = resolve(sf, a.profile, a.variant)
     resolve_all(sf)   # a spec with any bad profile x variant starts nothing
+    _note_emulation([spec])
     seeds = a.seed if a.seed is not None else spec.seeds
     progress = False if a.no_progress else None
     results = _results(a)
@@ -127,7 +137,7 @@ def cmd_sweep(a: argparse.Namespace) -> int:
 
     sf = _load(a.spec)
     resolve(sf, a.profile)
-    resolve_all(sf)
+    _note_emulation([s for (p, v), s in resolve_all(sf).items() if p == a.profile and (not a.variant or v in a.variant)])
     with signals.stop_on_signals():
         results = sweep(sf, a.profile, jobs=a.jobs, backend=a.backend, address=a.address, results=_results(a),
                         variants=a.variant, seeds=a.seed, force=a.force, learner=a.learner)

@@ -8,17 +8,17 @@ chaotic control task the difference then grows until the runs part. Every run re
 byte for byte only where they match. See specs/README.md.
 
 bfloat16 matmuls are fast only on CPUs with native support (AMX or AVX512-BF16); elsewhere torch
-emulates them, many times slower than float32: :func:`warn_if_emulated` says so.
+emulates them, many times slower than float32: ``acbook run`` and ``acbook sweep`` print
+:func:`emulation_note` before they start such a run.
 """
 
 from __future__ import annotations
 
 import functools
-import warnings
 
 import torch
 
-__all__ = ["cpu_kernels", "native_bfloat16", "warn_if_emulated"]
+__all__ = ["cpu_kernels", "emulation_note", "native_bfloat16"]
 
 
 @functools.cache
@@ -34,10 +34,11 @@ def cpu_kernels() -> dict:
     return {"cpu_capability": torch.backends.cpu.get_cpu_capability(), "bfloat16_native": native_bfloat16()}
 
 
-def warn_if_emulated(dtype: torch.dtype, key: str) -> None:
-    """Warn (once per key) when ``key`` asks for bfloat16 matmuls on a CPU that emulates them."""
-    if dtype == torch.bfloat16 and not native_bfloat16():
-        warnings.warn(f"{key}: bfloat16 on a CPU without native bfloat16 matmuls (no AMX or AVX512-BF16; "
-                      f"kernels {torch.backends.cpu.get_cpu_capability()}): torch emulates them, many times "
-                      "slower than float32. Set it to float32 on this machine (the results then differ "
-                      "from bfloat16 runs).", RuntimeWarning, stacklevel=3)
+def emulation_note(hidden_dtype: str) -> str | None:
+    """What to tell whoever starts a run with ``algo.hidden_dtype`` here; None: nothing."""
+    if hidden_dtype != "bfloat16" or native_bfloat16():
+        return None
+    return (f"algo.hidden_dtype: bfloat16 on a CPU without native bfloat16 matmuls (no AMX or AVX512-BF16; "
+            f"kernels {torch.backends.cpu.get_cpu_capability()}): torch emulates them, many times slower than "
+            "float32. A variant with algo.hidden_dtype: float32 runs fast here (its results differ from "
+            "bfloat16 runs).")

@@ -1,6 +1,6 @@
-"""acbook.kernels: the CPU kernels a run records, and the warning for emulated bfloat16."""
+"""acbook.kernels: the CPU kernels a run records, and the note on emulated bfloat16."""
 
-import warnings
+from pathlib import Path
 from types import SimpleNamespace as NS
 
 import pytest
@@ -16,15 +16,24 @@ def test_cpu_kernels_name_torchs_capability():
     assert isinstance(k["bfloat16_native"], bool)
 
 
-def test_bfloat16_warns_only_where_it_is_emulated(monkeypatch):
+def test_bfloat16_is_noted_only_where_it_is_emulated(monkeypatch):
     monkeypatch.setattr(kernels, "native_bfloat16", lambda: False)
-    with pytest.warns(RuntimeWarning, match=r"algo.hidden_dtype: bfloat16 on a CPU without native bfloat16"):
-        kernels.warn_if_emulated(torch.bfloat16, "algo.hidden_dtype")
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        kernels.warn_if_emulated(torch.float32, "algo.hidden_dtype")    # float32: nothing to say
-        monkeypatch.setattr(kernels, "native_bfloat16", lambda: True)
-        kernels.warn_if_emulated(torch.bfloat16, "algo.hidden_dtype")   # native: nothing to say
+    assert kernels.emulation_note("bfloat16").startswith("algo.hidden_dtype: bfloat16 on a CPU without native")
+    assert kernels.emulation_note("float32") is None
+    monkeypatch.setattr(kernels, "native_bfloat16", lambda: True)
+    assert kernels.emulation_note("bfloat16") is None
+
+
+def test_acbook_run_says_so_before_it_starts(monkeypatch, tmp_path, capsys):
+    from acbook.cli import main
+
+    monkeypatch.setattr(kernels, "native_bfloat16", lambda: False)
+    spec = (Path(__file__).parents[1] / "specs" / "sac-humanoid.yaml").read_text()
+    (tmp_path / "specs").mkdir()
+    (tmp_path / "specs" / "sac-humanoid.yaml").write_text(spec)
+    monkeypatch.setenv("ACBOOK_ROOT", str(tmp_path))
+    assert main(["run", str(tmp_path / "specs" / "sac-humanoid.yaml"), "--profile", "smoke", "--no-progress"]) == 0
+    assert "note: algo.hidden_dtype: bfloat16 on a CPU without native bfloat16 matmuls" in capsys.readouterr().err
 
 
 def test_the_rounding_horizon_is_the_first_update_or_the_random_steps(tmp_path):

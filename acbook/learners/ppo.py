@@ -35,7 +35,6 @@ import math
 import torch
 
 from acbook import envs as _envs
-from acbook.kernels import warn_if_emulated
 from acbook.learners.base import LearnerBase
 from acbook.learners.optim import clipped_step
 from acbook.learners.rng import seeded
@@ -86,7 +85,6 @@ class PPO(LearnerBase):
     def __init__(self, spec, seed: int):
         super().__init__(spec, seed, "ppo")
         env = self.loop.env
-        warn_if_emulated(getattr(torch, spec.algo.hidden_dtype), "algo.hidden_dtype")
         self.net = seeded(self.seed, lambda: ActorCriticNet.from_spec(
             env.single_observation_space, env.single_action_space, spec.network,
             hidden_dtype=getattr(torch, spec.algo.hidden_dtype))).to(self.device)

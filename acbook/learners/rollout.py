@@ -10,6 +10,7 @@ the new episode and reward 0, and is no transition of the MDP. ``EnvLoop.step`` 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Callable
 
@@ -101,23 +102,34 @@ class EnvLoop:
             torch.set_num_threads(threads)
 
     def _collect(self, policy: Callable, steps: int, generator: torch.Generator) -> Rollout:
+        """The loop of :meth:`collect`: what :meth:`step` does, with each step's results written
+        straight into the rollout's arrays (numpy, converted once at the end)."""
         T, N, dev = steps, self.num_envs, self.device
         obs = torch.empty((T + 1, *self.obs.shape), device=dev)
-        actions, log_probs = [], torch.empty(T, N, device=dev)
-        rewards, mask = torch.empty(T, N), torch.empty(T, N, dtype=torch.bool)
-        terminated, truncated = torch.empty(T, N, dtype=torch.bool), torch.empty(T, N, dtype=torch.bool)
-        for t in range(T):
-            obs[t] = self.obs
-            with torch.no_grad():
-                dist = policy(self.obs)
+        obs[0] = self.obs
+        log_probs, actions = torch.empty(T, N, device=dev), None
+        rewards = np.empty((T, N), dtype=np.float32)
+        terminated, truncated, valid = (np.empty((T, N), dtype=bool) for _ in range(3))
+        prev_done = self.prev_done.numpy().copy()
+        with torch.no_grad():
+            for t in range(T):
+                dist = policy(obs[t])
                 a = dist.sample(generator)
                 log_probs[t] = dist.log_prob(a)
-            s = self.step(a)
-            actions.append(a)
-            rewards[t], terminated[t], truncated[t], mask[t] = s.rewards, s.terminated, s.truncated, s.valid
-        obs[T] = self.obs
-        return Rollout(obs, torch.stack(actions), log_probs, rewards.to(dev), terminated.to(dev),
-                       truncated.to(dev), mask.to(dev))
+                if actions is None:
+                    actions = torch.empty((T, *a.shape), dtype=a.dtype, device=dev)
+                actions[t] = a
+                o, r, te, tr, info = self.env.step(self.env_action(a))
+                self.env_steps += N
+                self.episodes.record(info, self.env_steps)
+                rewards[t], terminated[t], truncated[t] = r, te, tr
+                np.logical_not(prev_done, out=valid[t])
+                np.logical_or(te, tr, out=prev_done)
+                obs[t + 1] = torch.from_numpy(np.asarray(o))
+        self.obs, self.prev_done = obs[T].clone(), torch.from_numpy(prev_done)
+        as_tensor = functools.partial(torch.as_tensor, device=dev)
+        return Rollout(obs, actions, log_probs, as_tensor(rewards), as_tensor(terminated), as_tensor(truncated),
+                       as_tensor(valid))
 
     def state_dict(self) -> dict:
         """Everything a bit-exact resume needs (sync envs; see :mod:`acbook.envs` for async)."""

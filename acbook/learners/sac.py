@@ -26,7 +26,6 @@ import copy
 import torch
 
 from acbook.buffers import ReplayBuffer
-from acbook.kernels import warn_if_emulated
 from acbook.learners.base import LearnerBase
 from acbook.learners.optim import clipped_step
 from acbook.learners.rng import seeded
@@ -88,7 +87,6 @@ class SAC(LearnerBase):
         obs_space, space = self.loop.env.single_observation_space, self.loop.env.single_action_space
         obs_dim, act_dim, net = int(obs_space.shape[0]), int(space.shape[0]), spec.network
         dt = getattr(torch, a.hidden_dtype)  # float32, or bfloat16 hidden matmuls
-        warn_if_emulated(dt, "algo.hidden_dtype")
         self.actor, self.critic = seeded(self.seed, lambda: (
             SquashedGaussianActor(obs_dim, space, net.hidden, activation=net.activation, hidden_dtype=dt),
             TwinQ(obs_dim, act_dim, net.hidden, activation=net.activation, hidden_dtype=dt)))
