@@ -125,7 +125,7 @@ class EnvLoop:
                 rewards[t], terminated[t], truncated[t] = r, te, tr
                 np.logical_not(prev_done, out=valid[t])
                 np.logical_or(te, tr, out=prev_done)
-                obs[t + 1] = torch.from_numpy(np.asarray(o))
+                obs[t + 1] = torch.as_tensor(o, dtype=torch.float32)
         self.obs, self.prev_done = obs[T].clone(), torch.from_numpy(prev_done)
         as_tensor = functools.partial(torch.as_tensor, device=dev)
         return Rollout(obs, actions, log_probs, as_tensor(rewards), as_tensor(terminated), as_tensor(truncated),
