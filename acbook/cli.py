@@ -85,13 +85,18 @@ def _stopped(results: list, total: int) -> int:
     return signals.exit_code(sig)
 
 
-def _note_emulation(specs) -> None:
-    """Say (stderr) when a spec's bfloat16 would be emulated, slowly, on this CPU."""
+def _note_emulation(sf, profile: str, variants) -> None:
+    """Say (stderr) when the bfloat16 of a spec's runs (``variants``: None, all) would be emulated,
+    slowly, on this CPU, and which of the spec's variants runs in float32 instead."""
     from acbook.kernels import emulation_note
 
-    for note in dict.fromkeys(emulation_note(getattr(s.algo, "hidden_dtype", "float32")) for s in specs):
+    runs = {v: s for (p, v), s in resolve_all(sf).items() if p == profile}
+    dtype = {v: getattr(s.algo, "hidden_dtype", "float32") for v, s in runs.items()}
+    fast = [v for v, d in dtype.items() if d == "float32"]
+    for note in dict.fromkeys(emulation_note(d) for v, d in dtype.items() if variants is None or v in variants):
         if note:
-            print(f"note: {note}", file=sys.stderr)
+            hint = f" This spec's float32 runs: --variant {' '.join(fast)}." if fast else ""
+            print(f"note: {note}{hint}", file=sys.stderr)
 
 
 def cmd_run(a: argparse.Namespace) -> int:
@@ -101,7 +106,7 @@ def cmd_run(a: argparse.Namespace) -> int:
     sf = _load(a.spec)
     spec = resolve(sf, a.profile, a.variant)
     resolve_all(sf)   # a spec with any bad profile x variant starts nothing
-    _note_emulation([spec])
+    _note_emulation(sf, a.profile, [a.variant])
     seeds = a.seed if a.seed is not None else spec.seeds
     progress = False if a.no_progress else None
     results = _results(a)
@@ -137,7 +142,7 @@ def cmd_sweep(a: argparse.Namespace) -> int:
 
     sf = _load(a.spec)
     resolve(sf, a.profile)
-    _note_emulation([s for (p, v), s in resolve_all(sf).items() if p == a.profile and (not a.variant or v in a.variant)])
+    _note_emulation(sf, a.profile, a.variant or None)
     with signals.stop_on_signals():
         results = sweep(sf, a.profile, jobs=a.jobs, backend=a.backend, address=a.address, results=_results(a),
                         variants=a.variant, seeds=a.seed, force=a.force, learner=a.learner)

@@ -38,5 +38,6 @@ profiles:
   smoke: {train.total_steps: 300, algo.learning_starts: 100, algo.buffer_size: 1000, algo.batch_size: 32, train.log_every: 50, train.checkpoint_every: 100, eval.every_steps: 150, eval.episodes: 1, env.max_episode_steps: 50, seeds: [0]}
   short: {train.total_steps: 200000}
   full: {train.device: auto}   # 1M steps; a GPU where there is one (Ray asks for it)
-variants: {}
+variants:
+  float32: {algo.hidden_dtype: float32}   # for a CPU that emulates bfloat16 (no AMX or AVX512-BF16): acbook run says so
 report: book/reports/experiment.md   # acbook report SPEC --profile P

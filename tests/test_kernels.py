@@ -33,7 +33,9 @@ def test_acbook_run_says_so_before_it_starts(monkeypatch, tmp_path, capsys):
     (tmp_path / "specs" / "sac-humanoid.yaml").write_text(spec)
     monkeypatch.setenv("ACBOOK_ROOT", str(tmp_path))
     assert main(["run", str(tmp_path / "specs" / "sac-humanoid.yaml"), "--profile", "smoke", "--no-progress"]) == 0
-    assert "note: algo.hidden_dtype: bfloat16 on a CPU without native bfloat16 matmuls" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "note: algo.hidden_dtype: bfloat16 on a CPU without native bfloat16 matmuls" in err
+    assert "This spec's float32 runs: --variant float32." in err   # specs/sac-humanoid.yaml's variant
 
 
 def test_the_rounding_horizon_is_the_first_update_or_the_random_steps(tmp_path):
