@@ -33,7 +33,7 @@ def test_short_reads_committed_results_and_names_what_is_missing(project, tmp_pa
         ev.evidence(project, "short", variants=["baseline"])
     msg = str(e.value)
     assert "baseline/seed=1" in msg and "baseline/seed=0" not in msg
-    assert "acbook sweep specs/fake-test.yaml --profile short" in msg
+    assert "acbook sweep specs/fake-test.yaml --profile short --variant baseline`" in msg   # the variants asked for
     run_spec(project, "short", seeds=[1], results=tmp_path / "results", progress=False)
     got = ev.evidence(project, "short", variants=["baseline"])
     assert set(got.runs) == {"baseline"} and set(got.seeds()) == {0, 1}

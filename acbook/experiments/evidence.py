@@ -78,6 +78,7 @@ def evidence(spec: str | Path, profile: str, variants: list[str] | None = None) 
     if missing:
         where = results / sf.id / profile
         listed = ", ".join(f"{v}/seed={s}" for v, s in missing)
-        raise MissingResults(f"{where}/ lacks finished runs: {listed}; run "
-                             f"`acbook sweep specs/{path.name} --profile {profile}` (it resumes where they stopped)")
+        only = f" --variant {' '.join(dict.fromkeys(v for v, _ in missing))}" if variants else ""
+        raise MissingResults(f"{where}/ lacks finished runs: {listed}; run `acbook sweep specs/{path.name} "
+                             f"--profile {profile}{only}` (it resumes where they stopped)")
     return Evidence(sf, profile, results, {v: runs[v] for v in names})
