@@ -85,13 +85,12 @@ def _stopped(results: list, total: int) -> int:
     return signals.exit_code(sig)
 
 
-def _note_emulation(sf, profile: str, variants) -> None:
-    """Say (stderr) when the bfloat16 of a spec's runs (``variants``: None, all) would be emulated,
-    slowly, on this CPU, and which of the spec's variants runs in float32 instead."""
+def _note_emulation(every: dict, profile: str, variants) -> None:
+    """Say (stderr) when the bfloat16 of a spec's runs (``every``: its resolve_all; ``variants``:
+    None, all) would be emulated, slowly, on this CPU, and which of its variants run in float32."""
     from acbook.kernels import emulation_note
 
-    runs = {v: s for (p, v), s in resolve_all(sf).items() if p == profile}
-    dtype = {v: getattr(s.algo, "hidden_dtype", "float32") for v, s in runs.items()}
+    dtype = {v: getattr(s.algo, "hidden_dtype", "float32") for (p, v), s in every.items() if p == profile}
     fast = [v for v, d in dtype.items() if d == "float32"]
     for note in dict.fromkeys(emulation_note(d) for v, d in dtype.items() if variants is None or v in variants):
         if note:
@@ -105,8 +104,8 @@ def cmd_run(a: argparse.Namespace) -> int:
 
     sf = _load(a.spec)
     spec = resolve(sf, a.profile, a.variant)
-    resolve_all(sf)   # a spec with any bad profile x variant starts nothing
-    _note_emulation(sf, a.profile, [a.variant])
+    every = resolve_all(sf)   # a spec with any bad profile x variant starts nothing
+    _note_emulation(every, a.profile, [a.variant])
     seeds = a.seed if a.seed is not None else spec.seeds
     progress = False if a.no_progress else None
     results = _results(a)
@@ -142,7 +141,7 @@ def cmd_sweep(a: argparse.Namespace) -> int:
 
     sf = _load(a.spec)
     resolve(sf, a.profile)
-    _note_emulation(sf, a.profile, a.variant or None)
+    _note_emulation(resolve_all(sf), a.profile, a.variant or None)
     with signals.stop_on_signals():
         results = sweep(sf, a.profile, jobs=a.jobs, backend=a.backend, address=a.address, results=_results(a),
                         variants=a.variant, seeds=a.seed, force=a.force, learner=a.learner)
