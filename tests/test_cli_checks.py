@@ -204,6 +204,9 @@ def test_verify_stops_at_the_first_resume_of_an_env_that_resumes_approximately(t
     assert exact_until(tmp_path, info, NS(env=NS(backend="gymnasium", vectorization="async"))) == 60
     assert exact_until(tmp_path, info, NS(env=NS(backend="gymnasium", vectorization="sync"))) is None
     assert exact_until(tmp_path, {}, envpool) is None          # never resumed: all of it
+    sync = NS(env=NS(backend="gymnasium", vectorization="sync"))
+    carried = {"resumed": [{"update": 4, "exact": True}, {"update": 7, "exact": False}]}
+    assert exact_until(tmp_path, carried, sync) == 60          # a handoff whose replay was not exact
 
 
 def test_verify_refuses_what_it_cannot_verify(project, capsys):

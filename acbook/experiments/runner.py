@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from acbook.experiments import checkpoint, integrity, signals, warm
+from acbook.experiments import checkpoint, handoff, integrity, signals, warm
 from acbook.experiments.algos import ALGORITHMS, learner_class
 from acbook.experiments.artifacts import (CsvLog, DamagedFile, atomic_write_text, clean_temp_files, now,
                                           provenance, read_json, write_json)
@@ -65,11 +65,14 @@ def learner_id(spec: Spec, learner: str | None = None) -> str:
     return learner
 
 
-def check_run_dir(run_dir: Path, spec: Spec, learner: str | None = None, force: bool = False) -> str:
+def check_run_dir(run_dir: Path, spec: Spec, learner: str | None = None, force: bool = False,
+                  approximate_resume: bool = False) -> str:
     """'new', 'finished', 'resume' or 'moved' (force: move the old dir aside first).
 
-    Refuses (RunConflict) a dir of a different spec or learner and an async run that would have
-    to resume; refuses (DamagedFile) an unreadable run.json and a finished seed whose files changed.
+    Refuses (RunConflict) a dir of a different spec or learner and an async or EnvPool run that
+    would have to resume, unless `approximate_resume` (then it resumes from fresh episodes and
+    run.json records it); refuses (DamagedFile) an unreadable run.json and a finished seed whose
+    files changed.
     """
     rj = run_dir / "run.json"
     if not run_dir.exists():
@@ -89,17 +92,33 @@ def check_run_dir(run_dir: Path, spec: Spec, learner: str | None = None, force: 
         why = integrity.damage(run_dir, info)
         if why and not force:
             raise DamagedFile(f"{why}; rerun that seed with --force, which moves the old directory aside")
-    elif why is None and spec.env.vectorization == "async" and (run_dir / CKPT).exists():
-        why = ("is an async run, which cannot resume exactly (its env states live in worker processes and are "
-               "not checkpointed); start it over with --force, or use env.vectorization: sync")
-    elif why is None and spec.env.backend == "envpool" and (run_dir / CKPT).exists():
-        why = ("is an EnvPool run, which cannot resume exactly (EnvPool's env states cannot be saved); "
-               "start it over with --force, or use env.backend: gymnasium")
+    elif why is None and not approximate_resume and not exact_resume(spec) and \
+            ((run_dir / CKPT).exists() or handoff.exists(run_dir)):
+        why = (f"is {_INEXACT[_env_kind(spec)]}; resume it from fresh episodes with `acbook run --approximate-resume` "
+               "(recorded in run.json), or use env.backend: gymnasium with "
+               "env.vectorization: sync; or start it over")
     if why:
         if not force:
             raise RunConflict(f"{run_dir} {why}; move it away or use --force (which moves it aside, never deletes it)")
         return "moved"
     return "finished" if info.get("status") == "finished" else "resume"
+
+
+_INEXACT = {
+    "async": "an async run, which cannot resume exactly (its env states live in worker processes and are "
+             "not checkpointed)",
+    "envpool": "an EnvPool run, which cannot resume exactly (EnvPool's env states cannot be saved)",
+}
+
+
+def _env_kind(spec: Spec) -> str:
+    return "envpool" if spec.env.backend == "envpool" else spec.env.vectorization
+
+
+def exact_resume(spec: Spec) -> bool:
+    """Whether a run of `spec` resumes bit-exactly: gymnasium's sync envs are pickled whole; async
+    and EnvPool envs keep only their normalization statistics (see specs/README.md)."""
+    return _env_kind(spec) == "sync"
 
 
 def _identity_mismatch(info: dict, spec: Spec, learner: str) -> str | None:
@@ -164,20 +183,23 @@ def _mean_metrics(window: list[dict]) -> dict:
 
 def run_seed(spec: Spec, seed: int, *, profile: str, variant: str = "baseline",
              results: str | Path | None = None, force: bool = False, progress: bool | None = None,
-             learner: str | None = None, threads: int | None = None, stop_at: int | None = None) -> RunResult:
+             learner: str | None = None, threads: int | None = None, stop_at: int | None = None,
+             approximate_resume: bool = False) -> RunResult:
     """Train `spec` with `seed` into its run dir; resume from a checkpoint of the same spec.
 
     Skips a finished seed whose files match their checksums. A run dir of a different spec or
     learner, or a damaged one, is refused (force=True moves it aside to `seed=<k>.old-<time>`).
     A FloatingPointError from the learner ends the run with status failed, the last good
-    checkpoint kept. `learner` overrides the registry ("module:Class"). `threads`: torch threads
+    checkpoint kept. `approximate_resume`: resume an async or EnvPool run from its checkpoint with
+    fresh episodes (networks, optimizer, normalizer statistics and RNG restored; run.json records
+    it). `learner` overrides the registry ("module:Class"). `threads`: torch threads
     (default ``train.threads``). `stop_at`: end the run as interrupted (checkpoint kept) after the
     first update that reaches this many env steps, before the budget (`acbook verify --max-steps`).
     Progress bar: default on when stderr is a terminal.
     """
     run_dir = run_dir_for(spec, profile, variant, seed, results)
     with _Lock(run_dir / "ckpt" / "lock"):
-        state = check_run_dir(run_dir, spec, learner, force)
+        state = check_run_dir(run_dir, spec, learner, force, approximate_resume)
         if state == "finished":
             info = read_json(run_dir / "run.json")
             return RunResult(str(run_dir), "skipped", env_steps=info.get("env_steps", 0),
@@ -186,21 +208,24 @@ def run_seed(spec: Spec, seed: int, *, profile: str, variant: str = "baseline",
         moved = _move_aside(run_dir)
         print(f"moved {run_dir} aside to {moved}", file=sys.stderr)
     with _Lock(run_dir / "ckpt" / "lock"):
-        return _run_locked(spec, seed, profile, variant, run_dir, progress, learner, threads, stop_at)
+        return _run_locked(spec, seed, profile, variant, run_dir, progress, learner, threads, stop_at,
+                           approximate_resume)
 
 
-def _run_locked(spec, seed, profile, variant, run_dir, progress, learner_path, threads, stop_at) -> RunResult:
+def _run_locked(spec, seed, profile, variant, run_dir, progress, learner_path, threads, stop_at,
+                approximate_resume=False) -> RunResult:
     import torch
 
     prev_threads = torch.get_num_threads()
     torch.set_num_threads(threads or spec.train.threads)  # default 1: fastest for small nets; put back after
     try:
-        return _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_at)
+        return _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_at, approximate_resume)
     finally:
         torch.set_num_threads(prev_threads)
 
 
-def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_at=None) -> RunResult:
+def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_at=None,
+            approximate_resume=False) -> RunResult:
     spec_hash = spec.content_hash()
     cls = learner_class(learner_path or spec.algo.name)
     ckpt_dir = run_dir / "ckpt"
@@ -213,6 +238,9 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
     checkpoint.clean(ckpt_dir, ckpt)
     if ckpt is not None and ckpt.get("spec_hash") != spec_hash:  # run.json said same spec; the checkpoint disagrees
         raise RunConflict(f"{ckpt_dir / checkpoint.LAST} belongs to a different spec; rerun with --force")
+    carried = ckpt is None and info.get("status") != "finished" and handoff.exists(run_dir)
+    if carried:   # no local checkpoint, but one carried here in git (`acbook handoff`)
+        ckpt = handoff.load(run_dir, spec_hash, {k: len(v) for k, v in logs.items()})
 
     info.update({"format": integrity.FORMAT, "spec_id": spec.id, "profile": profile, "variant": variant,
                  "seed": seed, "spec_hash": spec_hash, "learner": learner_id(spec, learner_path),
@@ -227,6 +255,9 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
         info["kernels"].append(info["provenance"]["machine"]["kernels"])
     if ckpt is not None:
         info.setdefault("resumed", []).append({"at": now(), "update": ckpt["updates"],
+                                               "env_step": ckpt["env_steps"],
+                                               "from": "handoff" if carried else "checkpoint",
+                                               "exact": None if carried else exact_resume(spec),
                                                "git": info["provenance"]["git"],
                                                "kernels": info["provenance"]["machine"]["kernels"]})
     atomic_write_text(run_dir / "spec.yaml", spec.to_yaml())
@@ -235,8 +266,12 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
     lrn = None
     try:
         lrn = cls(spec, seed)
-        if ckpt is not None:
+        if carried:
+            info["resumed"][-1]["exact"] = handoff.restore(run_dir, ckpt, lrn, approximate_resume)
+            write_json(rj_path, info)
+        elif ckpt is not None:
             checkpoint.restore(ckpt_dir, ckpt, lrn)
+        if ckpt is not None:
             for k, log in logs.items():
                 log.truncate(ckpt["rows"][k])
             state = ckpt["runner"]
@@ -273,6 +308,7 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
     info.update(status=result.status, ended=now(), env_steps=result.env_steps, updates=result.updates,
                 final_eval=result.final_eval)
     if result.status == "finished":
+        handoff.remove(run_dir)   # a finished seed needs no resume
         info["checksums"] = integrity.checksums(run_dir)
     else:
         sig = signals.requested()

@@ -6,8 +6,8 @@ cell for cell except its timing columns. The first difference is named by file a
 
 ``max_steps`` re-runs only a prefix of a long run: the rerun stops after the first update that
 reaches that many env steps, and its logs must equal the first rows of the committed ones. A run
-that was resumed with an env that cannot resume bit-exactly (async or EnvPool envs: see
-:mod:`acbook.envs`) is compared only up to its first resume. See specs/README.md.
+that was resumed only approximately (async or EnvPool envs: see :mod:`acbook.envs`; a handoff
+whose replay was not exact: :mod:`acbook.experiments.handoff`) is compared only up to that resume. See specs/README.md.
 """
 
 from __future__ import annotations
@@ -136,10 +136,13 @@ def kernels_then(info: dict) -> list | None:
 
 def exact_until(committed: Path, info: dict, spec) -> int | None:
     """Env steps up to which a rerun must reproduce the committed run: None (all of it) unless
-    it was resumed with an env that resumes only approximately; then the step of its first resume."""
-    if not info.get("resumed") or (spec.env.backend == "gymnasium" and spec.env.vectorization == "sync"):
+    it was resumed only approximately (an EnvPool or async env, or a handoff whose replay did not
+    rebuild the run exactly: `exact` false in its run.json entry); then the step of that resume."""
+    sync = spec.env.backend == "gymnasium" and spec.env.vectorization == "sync"
+    inexact = [r for r in info.get("resumed", []) if not sync or r.get("exact") is False]
+    if not inexact:
         return None
-    update = info["resumed"][0]["update"]
+    update = inexact[0]["update"]
     rows = [r for r in read_csv(committed / "updates.csv") if r["update"] <= update]
     return int(rows[-1]["env_step"]) if rows else 0
 

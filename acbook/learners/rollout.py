@@ -139,7 +139,10 @@ class EnvLoop:
     def load_state_dict(self, d: dict, *, seed: int) -> None:
         self.env_steps = d["env_steps"]
         self.episodes.load_state_dict(d["episodes"])
-        self.env, obs = _envs.restore_env_state(self.env, d["env"], seed=seed + self.env_steps)
+        if d["env"] == {"kind": "replayed"}:   # a handoff rebuilt this env by replaying the run's actions
+            obs = None
+        else:
+            self.env, obs = _envs.restore_env_state(self.env, d["env"], seed=seed + self.env_steps)
         if obs is None:
             self.obs, self.prev_done = d["obs"].to(self.device), d["prev_done"].clone()
         else:  # async: fresh episodes

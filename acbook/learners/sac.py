@@ -145,6 +145,14 @@ class SAC(LearnerBase):
         return {"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach(), "q": q.detach().mean(),
                 "entropy": -logp.detach().mean(), "alpha": alpha}
 
+    def replay(self, actions: torch.Tensor | None) -> None:
+        """Step the fresh env with the actions a run took ([T, num_envs, act_dim]) and store each
+        step: the buffer and the env as that run left them (a handoff, `acbook.experiments.handoff`)."""
+        for a in () if actions is None else actions:
+            obs = self.loop.obs
+            s = self.loop.step(a)
+            self.buffer.add(obs, a, s.rewards, s.obs, s.terminated, s.truncated)
+
     def arrays(self) -> dict[str, torch.Tensor]:
         """The replay buffer's storage: saved to files of their own, restored in place."""
         return {f"buffer.{k}": v for k, v in self.buffer.arrays().items()}
