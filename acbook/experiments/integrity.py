@@ -13,7 +13,7 @@ from pathlib import Path
 
 from acbook.experiments.artifacts import DamagedFile, read_json
 
-RESULT_FILES = ("spec.yaml", "episodes.csv", "evals.csv", "updates.csv")
+RESULT_FILES = ("spec.yaml", "episodes.csv", "evals.csv", "updates.csv", "policy.pt")   # acbook.policy.FILE
 RENDER_DIR, RENDER_INFO = "render", "render.json"   # acbook.render's folder in a run dir
 FORMAT = 2   # run.json format: 2 records `checksums` and the learner by its registered name
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from acbook import policy
 from acbook.experiments import checkpoint, handoff, integrity, signals, warm
 from acbook.experiments.algos import ALGORITHMS, learner_class
 from acbook.experiments.artifacts import (CsvLog, DamagedFile, atomic_write_text, clean_temp_files, now,
@@ -285,6 +286,8 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
         result = _loop(lrn, spec, state, logs, ckpt_dir, spec_hash, progress,
                        desc=f"{spec.id}/{profile}/{variant}/seed={seed}", stop_at=stop_at)
         result.resumed_from = ckpt["updates"] if ckpt is not None else None
+        if result.status == "finished" and hasattr(lrn, "policy_state"):   # the trained policy on its own
+            policy.save(run_dir / policy.FILE, lrn)
     except FloatingPointError as e:
         for log in logs.values():
             log.sync()

@@ -137,6 +137,12 @@ class ActorCritic(LearnerBase):
 
     # ------------------------------------------------------------ checkpoints
 
+    def policy_state(self) -> dict:
+        """The trained policy alone, for a policy file (:mod:`acbook.policy`, chapter 11)."""
+        from acbook.policy import policy_state
+
+        return policy_state(self.net, self.spec.network)
+
     def state_dict(self) -> dict:
         return {**super().state_dict(), "net": self.net.state_dict(),
                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict()}

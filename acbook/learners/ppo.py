@@ -161,6 +161,12 @@ class PPO(LearnerBase):
         if "normalization" in keep:
             _envs.set_normalization(self.loop.env, *_envs.normalization(d["loop"]["env"]))
 
+    def policy_state(self) -> dict:
+        """The trained policy alone, for a policy file (:mod:`acbook.policy`, chapter 11)."""
+        from acbook.policy import policy_state
+
+        return policy_state(self.net, self.spec.network)
+
     def state_dict(self) -> dict:
         return {**super().state_dict(), "net": self.net.state_dict(), "opt": self.opt.state_dict()}
 

@@ -157,6 +157,12 @@ class SAC(LearnerBase):
         """The replay buffer's storage: saved to files of their own, restored in place."""
         return {f"buffer.{k}": v for k, v in self.buffer.arrays().items()}
 
+    def policy_state(self) -> dict:
+        """The trained policy alone, for a policy file (:mod:`acbook.policy`, chapter 11)."""
+        from acbook.policy import policy_state
+
+        return policy_state(self.actor, self.spec.network)
+
     def state_dict(self) -> dict:
         return {**super().state_dict(), "debt": self._debt, "actor": self.actor.state_dict(),
                 "critic": self.critic.state_dict(), "target": self.target.state_dict(),

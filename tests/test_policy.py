@@ -1,0 +1,73 @@
+"""acbook.policy: a finished seed's policy file acts as its learner did, with nothing else loaded."""
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from acbook import policy
+from acbook.experiments.spec import load_spec, resolve
+from acbook.learners.ppo import PPO
+from acbook.learners.sac import SAC
+
+
+def _trained(cls, spec_name: str, updates: int):
+    spec = resolve(load_spec(f"specs/{spec_name}.yaml"), "smoke")
+    lrn = cls(spec, 0)
+    for _ in range(updates):
+        lrn.update()
+    return lrn
+
+
+@pytest.mark.parametrize("cls, spec_name, updates", [(PPO, "ppo-hopper", 2), (SAC, "sac-humanoid", 120)])
+def test_the_file_acts_as_the_learner(tmp_path, cls, spec_name, updates):
+    lrn = _trained(cls, spec_name, updates)
+    try:
+        policy.save(tmp_path / policy.FILE, lrn)
+        p = policy.load(tmp_path / policy.FILE)
+        obs = torch.randn(7, lrn.loop.obs.shape[-1])
+        want = lrn.policy(obs).mode()
+        assert torch.equal(torch.as_tensor(p.act(obs.numpy())), want)
+        norm = lrn.loop.env if lrn.spec.env.normalize_obs else None
+        assert (p.obs_rms is None) == (norm is None)
+    finally:
+        lrn.close()
+
+
+def test_walk_measures_what_an_independent_loop_measures(tmp_path):
+    lrn = _trained(SAC, "sac-humanoid", 120)    # Humanoid-v5, 50-step episodes, no normalization
+    try:
+        policy.save(tmp_path / policy.FILE, lrn)
+        actor = lrn.actor
+    finally:
+        lrn.close()
+    w = policy.walk(policy.load(tmp_path / policy.FILE), episodes=2, seed=5)
+    env = gym.make("Humanoid-v5", max_episode_steps=50)
+    for i in range(2):
+        o, info = env.reset(seed=5 + i)
+        x0, total, n, done = info["x_position"], 0.0, 0, False
+        while not done:
+            with torch.no_grad():
+                a = actor(torch.as_tensor(o, dtype=torch.float32)[None]).mode()[0].numpy()
+            o, r, te, tr, info = env.step(a)
+            total, n, done = total + r, n + 1, te or tr
+        assert w.returns[i] == pytest.approx(total, rel=1e-6) and w.lengths[i] == n
+        assert w.distance[i] == pytest.approx(info["x_position"] - x0, abs=1e-9)
+        assert w.velocity[i] == pytest.approx((info["x_position"] - x0) / (n * env.unwrapped.dt), abs=1e-9)
+    env.close()
+
+
+class _Payload:
+    def __reduce__(self):
+        return (open, ("PWNED", "w"))
+
+
+def test_a_policy_file_that_needs_code_is_refused_and_runs_nothing(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / policy.FILE
+    torch.save({"format": 1, "x": _Payload()}, path, pickle_module=pickle)
+    with pytest.raises(ValueError, match="is not a policy file"):
+        policy.load(path)
+    assert not (tmp_path / "PWNED").exists()
