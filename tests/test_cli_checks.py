@@ -232,3 +232,14 @@ def test_ray_tasks_ask_for_what_the_spec_needs():
     assert task_resources(auto, cluster_gpus=2)["num_gpus"] == 1.0
     asyn = smoke(dict(SPEC, env={"id": "CartPole-v1", "num_envs": 4, "vectorization": "async"}))
     assert task_resources(asyn) == {"num_cpus": 5.0, "num_gpus": 0.0}   # the driver thread + 4 env workers
+
+
+def test_ray_tasks_ask_for_the_threads_the_spec_sets():
+    from acbook.experiments.ray_backend import task_resources
+    from acbook.experiments.spec import load_spec, resolve
+
+    humanoid = resolve(load_spec("specs/ppo-humanoid.yaml"), "full")   # train.threads 2, EnvPool env.threads 2
+    assert task_resources(humanoid)["num_cpus"] == 2.0
+    wide = humanoid.model_copy(update={"env": humanoid.env.model_copy(update={"threads": 6})})
+    assert task_resources(wide)["num_cpus"] == 6.0          # EnvPool's threads, more than torch's
+    assert task_resources(smoke(dict(SPEC, train={**SPEC["train"], "threads": 3})))["num_cpus"] == 3.0

@@ -13,6 +13,7 @@ from acbook.cli import main
 from acbook.experiments import aggregate
 from acbook.experiments.artifacts import DamagedFile, ResultsWriteError, atomic_write, git_state, read_json
 from acbook.experiments.runner import run_seed
+from acbook.experiments.spec import load_spec, resolve
 
 from conftest import FAKE
 from killing import start
@@ -217,3 +218,20 @@ def test_provenance_keeps_the_code_state_this_process_loaded(monkeypatch):
         assert first == second == {"commit": "c1"} and len(calls) == 1   # a later commit on disk is not read
     finally:
         artifacts._loaded_code_state.cache_clear()
+
+
+def test_provenance_records_the_device_the_run_used(tmp_path):
+    spec = resolve(load_spec("specs/breakit-cartpole.yaml"), "smoke")
+    r = run_seed(spec, 0, profile="smoke", results=tmp_path, progress=False)
+    machine = read_json(Path(r.run_dir) / "run.json")["provenance"]["machine"]
+    assert machine["device"] == {"type": "cpu"}
+
+
+def test_device_info_names_a_gpu():
+    import torch
+
+    from acbook.experiments.artifacts import device_info
+
+    assert device_info("cpu") == {"type": "cpu"}
+    if torch.cuda.is_available():
+        assert device_info("cuda")["name"] == torch.cuda.get_device_name(0)

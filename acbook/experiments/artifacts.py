@@ -291,6 +291,16 @@ def _loaded_code_state(repo: Path) -> dict:
     return git_state(repo)
 
 
+def device_info(device) -> dict:
+    """The device a run trained on: ``{"type": "cpu"}``, or ``{"type": "cuda", "name": ...}``."""
+    import torch
+
+    device = torch.device(device)
+    if device.type == "cuda":
+        return {"type": "cuda", "name": torch.cuda.get_device_name(device)}
+    return {"type": device.type}
+
+
 def provenance() -> dict:
     """What produced a run: acbook version, git commit and dirty flag (of the code this process
     loaded), package versions, machine (with the CPU kernels that decide its floats' last bits)."""

@@ -1,8 +1,9 @@
 """The Ray backend of a sweep: one task per seed, asking for the resources its spec needs.
 
-A task asks for `threads` CPUs (torch's intra-op threads, plus one per env worker process for
-`env.vectorization: async`) and one GPU for `train.device: cuda` (for `auto`: one when the
-cluster has any). SIGINT/SIGTERM cancel the tasks not yet finished. See specs/README.md.
+A task asks for the CPUs its seed really uses: the larger of torch's threads (`train.threads`)
+and EnvPool's (`env.threads`, backend envpool; the two take turns, collecting then learning),
+plus one per env worker process for `env.vectorization: async`; and one GPU for
+`train.device: cuda` (for `auto`: one when the cluster has any). SIGINT/SIGTERM cancel the tasks not yet finished. See specs/README.md.
 """
 
 from __future__ import annotations
@@ -13,9 +14,12 @@ from acbook.experiments import signals
 from acbook.experiments.spec import Spec
 
 
-def task_resources(spec: Spec, threads: int = 1, cluster_gpus: float = 0.0) -> dict[str, float]:
-    """{"num_cpus": ..., "num_gpus": ...} for one seed of `spec` (see the module docstring)."""
-    cpus = max(1, threads) + (spec.env.num_envs if spec.env.vectorization == "async" else 0)
+def task_resources(spec: Spec, threads: int | None = None, cluster_gpus: float = 0.0) -> dict[str, float]:
+    """{"num_cpus": ..., "num_gpus": ...} for one seed of `spec` (see the module docstring);
+    `threads` overrides `train.threads`."""
+    torch_threads = spec.train.threads if threads is None else threads
+    env_threads = spec.env.threads if spec.env.backend == "envpool" else 1
+    cpus = max(1, torch_threads, env_threads) + (spec.env.num_envs if spec.env.vectorization == "async" else 0)
     device = spec.train.device
     gpus = 1.0 if device == "cuda" or (device == "auto" and cluster_gpus > 0) else 0.0
     return {"num_cpus": float(cpus), "num_gpus": gpus}
@@ -40,7 +44,7 @@ def sweep_ray(args: list[tuple], jobs: int, address: str | None, ray_init: dict,
     try:
         gpus = ray.cluster_resources().get("GPU", 0.0)
         remote = ray.remote(job)
-        refs = [remote.options(**task_resources(a[0], 1, gpus)).remote(*a) for a in args]
+        refs = [remote.options(**task_resources(a[0], cluster_gpus=gpus)).remote(*a) for a in args]
         out: list = [None] * len(refs)
         pending = dict(zip(refs, range(len(refs))))
         while pending:

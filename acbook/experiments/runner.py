@@ -29,8 +29,8 @@ from typing import Any
 from acbook import policy
 from acbook.experiments import checkpoint, handoff, integrity, signals, warm
 from acbook.experiments.algos import ALGORITHMS, learner_class
-from acbook.experiments.artifacts import (CsvLog, DamagedFile, atomic_write_text, clean_temp_files, now,
-                                          provenance, read_json, write_json)
+from acbook.experiments.artifacts import (CsvLog, DamagedFile, atomic_write_text, clean_temp_files, device_info,
+                                          now, provenance, read_json, write_json)
 from acbook.experiments.spec import Spec
 from acbook.paths import results_dir
 
@@ -267,6 +267,8 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
     lrn = None
     try:
         lrn = cls(spec, seed)
+        info["provenance"]["machine"]["device"] = device_info(getattr(lrn, "device", "cpu"))
+        write_json(rj_path, info)
         if carried:
             info["resumed"][-1]["exact"] = handoff.restore(run_dir, ckpt, lrn, approximate_resume)
             write_json(rj_path, info)
