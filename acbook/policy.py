@@ -139,6 +139,7 @@ class Walk:
     lengths: list[int]
     distance: list[float]   # x at the end minus x at the start (m)
     velocity: list[float]   # mean forward velocity, distance / (length * dt) (m/s)
+    terms: list[dict[str, float]]   # each episode's sum of every ``reward_*`` term the env reports
 
     def summary(self) -> dict[str, float]:
         return {"return": statistics.fmean(self.returns), "length": statistics.fmean(self.lengths),
@@ -153,20 +154,23 @@ def walk(policy: Policy, episodes: int = 5, seed: int = 0) -> Walk:
     sim = env.unwrapped.envs[0].unwrapped   # the MuJoCo env under the wrappers
     space = env.single_action_space
     clip = (lambda a: np.clip(a, space.low, space.high)) if hasattr(space, "low") else (lambda a: a)
-    out = Walk([], [], [], [])
+    out = Walk([], [], [], [], [])
     try:
         for i in range(int(episodes)):
             o, _ = env.reset(seed=seed + i)
             x0 = x = float(sim.data.qpos[0])
-            total, n, done = 0.0, 0, False
+            total, n, done, terms = 0.0, 0, False, {}
             while not done:
-                o, r, te, tr, _ = env.step(clip(policy.act(o)))
+                o, r, te, tr, info = env.step(clip(policy.act(o)))
                 x = float(sim.data.qpos[0])
                 total, n, done = total + float(r[0]), n + 1, bool(te[0] or tr[0])
+                for k in (k for k in info if k.startswith("reward_")):
+                    terms[k] = terms.get(k, 0.0) + float(info[k][0])
             out.returns.append(total)
             out.lengths.append(n)
             out.distance.append(x - x0)
             out.velocity.append((x - x0) / (n * float(sim.dt)))
+            out.terms.append(terms)
     finally:
         env.close()
     return out

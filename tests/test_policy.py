@@ -56,6 +56,7 @@ def test_walk_measures_what_an_independent_loop_measures(tmp_path):
         assert w.returns[i] == pytest.approx(total, rel=1e-6) and w.lengths[i] == n
         assert w.distance[i] == pytest.approx(info["x_position"] - x0, abs=1e-9)
         assert w.velocity[i] == pytest.approx((info["x_position"] - x0) / (n * env.unwrapped.dt), abs=1e-9)
+        assert sum(w.terms[i].values()) == pytest.approx(total, rel=1e-9)   # the terms add up to the reward
     env.close()
 
 
