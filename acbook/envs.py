@@ -13,7 +13,10 @@ classic control and MuJoCo). gymnasium's ``EzPickle`` would rebuild an env from 
 arguments and lose the episode in progress, so the snapshot pickles its ``__dict__`` instead
 (MuJoCo's ``MjData`` pickles exactly). An async vector env lives in worker processes and cannot be
 pickled: its snapshot keeps only the normalization statistics, and restoring it resets the workers
-with a fresh seed, so episodes in progress are lost and the run is no longer bit-exact.
+with a fresh seed, so episodes in progress are lost and the run is no longer bit-exact. A snapshot
+is unpickled with an allowlist (the registered env classes, the wrapper stack's classes, numpy and
+MuJoCo state; :class:`UnsafeSnapshot` names anything else), so one from a results folder someone
+sent cannot run code.
 
 EnvPool backend (``env.backend: envpool``, extra ``acbook[fast]``): :class:`EnvPoolVectorEnv` steps
 the sub-envs (the evaluation envs too) in EnvPool's C++ threads (``env.threads``) under the same
@@ -94,6 +97,8 @@ def quiet_mujoco() -> None:
 
 
 def _make_single(env_id: str, max_episode_steps: int | None, make_kwargs: dict | None = None) -> gym.Env:
+    if not (isinstance(env_id, str) and env_id in gym.registry):   # "module:Env" would import module
+        raise ValueError(f"env id {env_id!r} is not in gymnasium's registry")
     quiet_mujoco()  # again here: async workers are separate processes
     kwargs = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
     return gym.make(env_id, **kwargs, **(make_kwargs or {}))
@@ -313,6 +318,57 @@ class _EnvPickler(pickle.Pickler):
         return NotImplemented
 
 
+# What a sync env's snapshot may name besides the env classes of gymnasium's registry: the
+# wrappers, spaces and renderer of acbook's wrapper stack, numpy's arrays and generators, MuJoCo's
+# model and data, and the functions the stack holds. Nothing else is unpickled (:func:`_loads`).
+_SNAPSHOT_GLOBALS = frozenset({
+    ("acbook.envs", "_new"), ("acbook.envs", "_set_dict"), ("acbook.envs", "_make_single"),
+    ("collections", "deque"), ("functools", "partial"),
+    ("gymnasium.envs.mujoco.mujoco_rendering", "MujocoRenderer"), ("gymnasium.envs.registration", "EnvSpec"),
+    ("gymnasium.spaces.box", "Box"), ("gymnasium.spaces.discrete", "Discrete"),
+    ("gymnasium.spaces.multi_discrete", "MultiDiscrete"),
+    ("gymnasium.vector.sync_vector_env", "SyncVectorEnv"), ("gymnasium.vector.vector_env", "AutoresetMode"),
+    ("gymnasium.wrappers.common", "OrderEnforcing"), ("gymnasium.wrappers.common", "PassiveEnvChecker"),
+    ("gymnasium.wrappers.common", "TimeLimit"), ("gymnasium.wrappers.utils", "RunningMeanStd"),
+    ("gymnasium.wrappers.vector.common", "RecordEpisodeStatistics"),
+    ("gymnasium.wrappers.vector.stateful_observation", "NormalizeObservation"),
+    ("gymnasium.wrappers.vector.stateful_reward", "NormalizeReward"),
+    ("gymnasium.wrappers.vector.vectorize_observation", "TransformObservation"),
+    ("gymnasium.wrappers.vector.vectorize_reward", "TransformReward"),
+    ("mujoco._structs", "MjData"), ("mujoco._structs", "MjModel"),
+    ("numpy", "clip"), ("numpy", "dtype"), ("numpy._core.multiarray", "scalar"),
+    ("numpy._core.numeric", "_frombuffer"),
+    ("numpy.random._pickle", "__bit_generator_ctor"), ("numpy.random._pickle", "__generator_ctor"),
+    ("numpy.random._pcg64", "PCG64"),
+    ("numpy.random.bit_generator", "SeedSequence"), ("numpy.random.bit_generator", "__pyx_unpickle_SeedSequence"),
+})
+
+
+class UnsafeSnapshot(pickle.UnpicklingError):
+    """An env snapshot names a class or function that acbook does not unpickle."""
+
+
+class _SnapshotUnpickler(pickle.Unpickler):
+    """Unpickles only ``_SNAPSHOT_GLOBALS`` and the classes that gymnasium's registry names as
+    entry points: a snapshot from a results folder someone sent cannot run code. (Python's
+    "Restricting Globals"; ``_make_single`` makes only registered ids.)"""
+
+    def find_class(self, module: str, name: str):
+        key = (module.replace("numpy.core.", "numpy._core.", 1), name)   # numpy 1.x spells it numpy.core
+        if key in _SNAPSHOT_GLOBALS or f"{module}:{name}" in _registered_classes():
+            return super().find_class(module, name)
+        raise UnsafeSnapshot(f"the env snapshot names {module}.{name}, which acbook does not unpickle "
+                             "(only gymnasium's registered envs, acbook's wrappers and spaces, numpy and MuJoCo state)")
+
+
+def _registered_classes() -> set[str]:
+    return {s.entry_point for s in gym.registry.values() if isinstance(s.entry_point, str)}
+
+
+def _loads(data: bytes):
+    return _SnapshotUnpickler(io.BytesIO(data)).load()
+
+
 def _is_sync(env: gym.vector.VectorEnv) -> bool:
     return isinstance(env.unwrapped, gym.vector.SyncVectorEnv)
 
@@ -335,7 +391,7 @@ def normalization(state: dict) -> tuple[Any, Any]:
     the env did not normalize)."""
     if state["kind"] == "stats":
         return copy.deepcopy(state["obs_rms"]), copy.deepcopy(state["return_rms"])
-    env = pickle.loads(state["bytes"])
+    env = _loads(state["bytes"])
     obs, rew = find_wrapper(env, NormalizeObservation), find_wrapper(env, NormalizeReward)
     out = (obs.obs_rms if obs else None, rew.return_rms if rew else None)
     env.close()
@@ -361,8 +417,9 @@ def restore_env_state(env: gym.vector.VectorEnv, state: dict, *, seed: int) -> t
     run goes on from fresh episodes (not bit-exact).
     """
     if state["kind"] == "pickle":
+        restored = _loads(state["bytes"])   # UnsafeSnapshot before the running env is closed
         env.close()
-        return pickle.loads(state["bytes"]), None
+        return restored, None
     if state["kind"] != "stats":
         raise ValueError(f"restore_env_state: unknown snapshot kind {state['kind']!r}")
     obs_w, rew_w = find_wrapper(env, NormalizeObservation), find_wrapper(env, NormalizeReward)

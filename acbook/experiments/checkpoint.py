@@ -7,11 +7,19 @@ Each is written as its own `.npy` straight from the tensor's memory (no copy), i
 folder. A kill at any moment leaves `last.pt` naming a complete folder: the last good checkpoint.
 On resume the arrays are read IN PLACE into the fresh learner's own tensors (`arrays()` of the
 new learner), a chunk at a time, so memory holds one copy. See specs/README.md.
+
+A checkpoint may come from a results folder someone sent, so nothing in it can run code: `load`
+unpickles with ``torch.load(weights_only=True)`` and allows, beyond tensors and plain containers,
+only what acbook's learners put there (`_safe_globals`); a sync env's snapshot inside it is
+unpickled by `acbook.envs` with its own allowlist. Anything else is a DamagedFile naming the file.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import pickle
+import re
 import secrets
 import shutil
 from pathlib import Path
@@ -89,21 +97,65 @@ def _fsync_dir(d: Path) -> None:
         os.close(fd)
 
 
+def _safe_globals() -> list:
+    """What acbook's checkpoints hold besides tensors and plain containers, and all that `load`
+    unpickles: numpy arrays, scalars and dtypes (a learner's numpy state, gymnasium's statistics)
+    and gymnasium's RunningMeanStd (the normalization of an async or EnvPool run)."""
+    import numpy as np
+    from gymnasium.wrappers.utils import RunningMeanStd
+
+    try:
+        from numpy._core.multiarray import _reconstruct, scalar
+    except ImportError:   # numpy 1.x
+        from numpy.core.multiarray import _reconstruct, scalar
+    dtypes = [type(np.dtype(t)) for t in ("bool", "int8", "int16", "int32", "int64", "uint8", "uint16",
+                                          "uint32", "uint64", "float16", "float32", "float64")]
+    return [np.ndarray, np.dtype, _reconstruct, scalar, *dtypes, RunningMeanStd]
+
+
 def load(ckpt_dir: Path) -> dict | None:
-    """The small state of ckpt_dir/last.pt (None if there is none); DamagedFile if unreadable."""
+    """The small state of ckpt_dir/last.pt (None if there is none); DamagedFile if unreadable or
+    if it names anything beyond `_safe_globals` (nothing in it is executed)."""
     import torch
 
     path = ckpt_dir / LAST
     if not path.exists():
         return None
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:   # torch raises RuntimeError, EOFError, UnpicklingError, ...
+        with torch.serialization.safe_globals(_safe_globals()):
+            state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:
+        refused = _refused(e)
+        if refused is None:
+            raise DamagedFile(f"{path} is a damaged checkpoint (UnpicklingError: {_first_sentence(e)}); "
+                              "rerun that seed with --force, which moves the old directory aside") from None
+        raise DamagedFile(f"{path} is not an acbook checkpoint: it names {refused}, which acbook never unpickles "
+                          "(checkpoints hold tensors, numpy arrays and gymnasium's statistics); nothing in it was "
+                          "run; rerun that seed with --force, which moves the old directory aside") from None
+    except Exception as e:   # torch raises RuntimeError, EOFError, ...
         raise DamagedFile(f"{path} is a damaged checkpoint ({type(e).__name__}: {_first_sentence(e)}); "
                           "rerun that seed with --force, which moves the old directory aside") from None
     if not isinstance(state, dict) or "learner" not in state:
         raise DamagedFile(f"{path} is not an acbook checkpoint; rerun that seed with --force")
     return state
+
+
+def _refused(e: pickle.UnpicklingError) -> str | None:
+    """The global that ``torch.load(weights_only=True)`` refused, from its message (None: another error)."""
+    m = re.search(r"GLOBAL ([\w.]+)", str(e)) or re.search(r"but got <class '([\w.]+)'>", str(e))
+    return m.group(1) if m else None
+
+
+@contextlib.contextmanager
+def unpickling(path: Path):
+    """A learner taking state from the checkpoint at ``path``: an env snapshot in it that is
+    damaged, or names what acbook does not unpickle (`acbook.envs.UnsafeSnapshot`), becomes a
+    DamagedFile naming ``path``."""
+    try:
+        yield
+    except pickle.UnpicklingError as e:
+        raise DamagedFile(f"{path}: {_first_sentence(e)}; nothing in it was run; rerun that seed with --force, "
+                          "which moves the old directory aside") from None
 
 
 def _first_sentence(e: BaseException) -> str:
@@ -121,7 +173,8 @@ def restore(ckpt_dir: Path, state: dict, learner: Any) -> None:
             if name not in dest:
                 raise DamagedFile(f"{folder / meta['file']}: the learner has no array {name!r} to restore into")
             _read_into(folder / meta["file"], dest[name], meta)
-    learner.load_state_dict(state["learner"])
+    with unpickling(ckpt_dir / LAST):
+        learner.load_state_dict(state["learner"])
 
 
 def _read_into(path: Path, t, meta: dict) -> None:
