@@ -111,15 +111,18 @@ class NetworkSpec(_Section):
 
 
 _IdStr = Annotated[str, Field(pattern=r"^[a-z0-9-]+$", max_length=NAME_MAX)]
+_NAME = r"^[a-z0-9][a-z0-9_-]*$"            # a profile or variant name: one folder of the results tree
+_Name = Annotated[str, Field(pattern=_NAME, max_length=NAME_MAX)]
 
 
 class WarmStartSpec(_Section):
     """Start from the final checkpoint of another run with the same seed (chapter 10's critic
-    lag): ``keep`` names the parts copied; everything else starts fresh."""
+    lag): ``keep`` names the parts copied; everything else starts fresh. The three names are
+    folder names (no '/' or '..'): the source is results/<spec>/<profile>/<variant>/seed=<k>."""
 
     spec: _IdStr                             # the source run's spec id (results/<spec>/...), ...
-    profile: str                             # ... profile ...
-    variant: str = "baseline"                # ... and variant
+    profile: _Name                           # ... profile ...
+    variant: _Name = "baseline"              # ... and variant
     keep: list[Literal["critic", "normalization"]] = ["critic", "normalization"]
 
 
@@ -181,8 +184,6 @@ class Spec(_Section):
         return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
 
 
-_NAME = r"^[a-z0-9][a-z0-9_-]*$"
-_Name = Annotated[str, Field(pattern=_NAME, max_length=NAME_MAX)]
 Overrides = dict[str, Any]
 
 

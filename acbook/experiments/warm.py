@@ -22,13 +22,22 @@ class WarmStartError(RuntimeError):
 
 
 def source_dir(run_dir: Path, spec, seed: int) -> Path:
-    """<results>/<spec>/<profile>/<variant>/seed=<seed> of ``warm_start``, in ``run_dir``'s results root."""
-    ws = spec.train.warm_start
-    return run_dir.parents[3] / ws.spec / ws.profile / ws.variant / f"seed={seed}"
+    """<results>/<spec>/<profile>/<variant>/seed=<seed> of ``warm_start``, in ``run_dir``'s results root.
+
+    WarmStartError if it does not resolve (symbolic links followed) inside that results root:
+    checked before anything there is opened."""
+    ws, root = spec.train.warm_start, run_dir.parents[3]
+    src = root / ws.spec / ws.profile / ws.variant / f"seed={seed}"
+    if not src.resolve().is_relative_to(root.resolve()):
+        raise WarmStartError(f"train.warm_start: {src} resolves to {src.resolve()}, outside the results root "
+                             f"{root.resolve()}; a warm start reads only runs of its own results root")
+    return src
 
 
 def apply(learner, spec, run_dir: Path, seed: int) -> dict:
     """Copy ``keep`` from the source run's final checkpoint into ``learner``; the provenance."""
+    if not hasattr(learner, "warm_start"):   # before any file of the source is opened
+        raise WarmStartError(f"train.warm_start: algo {spec.algo.name!r} has no warm start")
     ws, src = spec.train.warm_start, source_dir(run_dir, spec, seed)
     hint = (f"run `acbook run specs/{ws.spec}.yaml --profile {ws.profile} --variant {ws.variant} "
             f"--seed {seed}` first")
@@ -44,9 +53,8 @@ def apply(learner, spec, run_dir: Path, seed: int) -> dict:
                              f"(checkpoints stay out of git); {hint} to rebuild it")
     if state.get("env_steps") != info.get("env_steps"):
         raise DamagedFile(f"{src / 'ckpt' / checkpoint.LAST} is not the run's final checkpoint")
-    if not hasattr(learner, "warm_start"):
-        raise WarmStartError(f"train.warm_start: algo {spec.algo.name!r} has no warm start")
-    learner.warm_start(state["learner"], list(ws.keep))
+    with checkpoint.unpickling(src / "ckpt" / checkpoint.LAST):
+        learner.warm_start(state["learner"], list(ws.keep))
     return {"run": f"{ws.spec}/{ws.profile}/{ws.variant}/seed={seed}", "spec_hash": info["spec_hash"],
             "env_steps": info["env_steps"], "checkpoint_sha256": integrity.sha256(src / "ckpt" / checkpoint.LAST),
             "keep": list(ws.keep)}
