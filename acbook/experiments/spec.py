@@ -172,16 +172,26 @@ class Spec(_Section):
         so editing the prose or adding seeds does not invalidate existing results. So is a key of
         ``HASH_NEUTRAL`` while it holds the value that reproduces what runs did before the key
         existed: adding such a key does not invalidate results, and setting it otherwise does.
+        A float -0.0 is hashed as 0.0: the two are the same value, so the same experiment.
         """
         data = self.model_dump(mode="json", exclude={"description", "seeds"})
         for (section, key), neutral in HASH_NEUTRAL.items():
             if section in data and data[section].get(key, neutral) == neutral:
                 data[section].pop(key, None)
-        canon = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        canon = json.dumps(_positive_zero(data), sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(canon.encode()).hexdigest()
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
+
+
+def _positive_zero(v: Any) -> Any:
+    """``v`` with every float -0.0 in it replaced by 0.0 (JSON writes the two differently)."""
+    if isinstance(v, dict):
+        return {k: _positive_zero(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_positive_zero(x) for x in v]
+    return 0.0 if isinstance(v, float) and v == 0 else v
 
 
 Overrides = dict[str, Any]
