@@ -98,10 +98,26 @@ def _note_emulation(every: dict, profile: str, variants) -> None:
             print(f"note: {note}{hint}", file=sys.stderr)
 
 
+def _learner_refused(a: argparse.Namespace) -> int | None:
+    """Exit code 2 with one line if ``--learner`` cannot run (checked before any run folder is touched)."""
+    from acbook.experiments.algos import LearnerError, learner_class
+
+    if a.learner is None:
+        return None
+    try:
+        learner_class(a.learner)
+    except LearnerError as e:
+        print(f"acbook: --learner: {e}", file=sys.stderr)
+        return 2
+    return None
+
+
 def cmd_run(a: argparse.Namespace) -> int:
     from acbook.experiments import signals
     from acbook.experiments.runner import RunResult, check_run_dir, run_dir_for, run_seed
 
+    if (refused := _learner_refused(a)) is not None:
+        return refused
     sf = _load(a.spec)
     spec = resolve(sf, a.profile, a.variant)
     every = resolve_all(sf)   # a spec with any bad profile x variant starts nothing
@@ -139,6 +155,8 @@ def cmd_sweep(a: argparse.Namespace) -> int:
     from acbook.experiments import signals
     from acbook.experiments.sweep import sweep
 
+    if (refused := _learner_refused(a)) is not None:
+        return refused
     sf = _load(a.spec)
     resolve(sf, a.profile)
     _note_emulation(resolve_all(sf), a.profile, a.variant or None)
@@ -213,6 +231,8 @@ def cmd_render(a: argparse.Namespace) -> int:
     from acbook import render
     from acbook.experiments.runner import run_dir_for
 
+    if (refused := _learner_refused(a)) is not None:
+        return refused
     spec = resolve(_load(a.spec), a.profile, a.variant)
     import torch
 
@@ -220,7 +240,7 @@ def cmd_render(a: argparse.Namespace) -> int:
     run_dir = run_dir_for(spec, a.profile, a.variant, seed, _results(a))
     torch.set_num_threads(1)
     try:
-        r = render.render_run(run_dir, frames=a.frames, size=a.size, every=a.every)
+        r = render.render_run(run_dir, frames=a.frames, size=a.size, every=a.every, learner=a.learner)
     except (render.NotRenderable, render.RenderUnavailable) as e:
         return _err(str(e))
     folder = run_dir / "render"
@@ -323,6 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
     ren.add_argument("--size", type=_size, default=(320, 240), metavar="WxH", help="frame size (default 320x240)")
     ren.add_argument("--every", type=_count, default=None, metavar="K",
                      help="a frame every K env steps (default: about 15 per simulated second)")
+    ren.add_argument("--learner", metavar="MODULE:CLASS", default=None,
+                     help="rebuild a run made with this learner class (it must match the run's run.json); "
+                          "without it only the spec's registered algorithm is imported")
     results_arg(ren)
     ren.set_defaults(func=cmd_render)
     return p

@@ -70,8 +70,23 @@ class Episode:
     env_id: str
 
 
-def final_checkpoint(run_dir: str | Path):
-    """(resolved spec, run.json, final checkpoint state) of a finished, intact run; else NotRenderable."""
+def learner_name(info: dict, spec, learner: str | None = None, where: str = "run.json") -> str:
+    """The learner to rebuild a run with: the one its run.json records, if that is the spec's
+    registered algorithm, or the ``learner`` ("module:Class") the caller passed that matches it;
+    else NotRenderable. A results folder can come from anyone, and run.json's learner is not
+    covered by its checksums: what it names is never imported on its own authority."""
+    recorded = info.get("learner") or spec.algo.name
+    if recorded == spec.algo.name or (learner is not None and learner == recorded):
+        return recorded
+    given = f" (--learner {learner!r} does not match it)" if learner is not None else ""
+    raise NotRenderable(f"{where}: learner {recorded!r} is not the spec's registered algorithm "
+                        f"{spec.algo.name!r}{given}; acbook imports another learner only when you pass "
+                        "the same MODULE:CLASS as --learner")
+
+
+def final_checkpoint(run_dir: str | Path, learner: str | None = None):
+    """(resolved spec, run.json, final checkpoint state) of a finished, intact run; else NotRenderable
+    (also when its learner is neither registered nor the ``learner`` passed: :func:`learner_name`)."""
     import yaml
     from pydantic import ValidationError
 
@@ -91,6 +106,7 @@ def final_checkpoint(run_dir: str | Path):
         spec = Spec.model_validate(yaml.safe_load((run_dir / "spec.yaml").read_text()))
     except (OSError, yaml.YAMLError, ValidationError) as e:
         raise DamagedFile(f"{run_dir / 'spec.yaml'} is not a resolved spec ({type(e).__name__})") from None
+    learner_name(info, spec, learner, str(rj))
     rebuild = (f"rebuild it by running the seed again: move {run_dir} aside, then `{run_it}` (on the CPU "
                "the rerun reproduces the committed CSVs byte for byte)")
     state = checkpoint.load(run_dir / "ckpt")
@@ -102,13 +118,15 @@ def final_checkpoint(run_dir: str | Path):
     return spec, info, state
 
 
-def rebuild_learner(spec, info: dict, state: dict):
-    """The run's learner at its final checkpoint, on the CPU, gymnasium sync envs, small state only."""
+def rebuild_learner(spec, info: dict, state: dict, learner: str | None = None, ckpt: Path | None = None):
+    """The run's learner at its final checkpoint, on the CPU, gymnasium sync envs, small state only.
+    ``learner``: the "module:Class" a run of another learner was made with (:func:`learner_name`);
+    ``ckpt``: the checkpoint file that ``state`` came from, named by a DamagedFile."""
     from acbook.experiments.algos import learner_class
 
     env = spec.env.model_copy(update={"backend": "gymnasium", "vectorization": "sync"})
     train = spec.train.model_copy(update={"device": "cpu", "warm_start": None})
-    learner = learner_class(info.get("learner") or spec.algo.name)(
+    learner = learner_class(learner_name(info, spec, learner))(
         spec.model_copy(update={"env": env, "train": train}), int(info["seed"]))
     if not all(hasattr(learner, a) for a in ("act", "loop")):
         learner.close()
@@ -116,7 +134,12 @@ def rebuild_learner(spec, info: dict, state: dict):
     small = dict(state["learner"])
     if "generator" in small:   # a CUDA run's generator state does not fit the CPU's; the mode draws nothing
         small["generator"] = learner.generator.get_state()
-    learner.load_state_dict(small)
+    try:
+        with checkpoint.unpickling(ckpt or Path("ckpt") / checkpoint.LAST):
+            learner.load_state_dict(small)
+    except DamagedFile:
+        learner.close()
+        raise
     return learner
 
 
@@ -158,16 +181,17 @@ def _follow(env) -> None:
 
 
 def play(run_dir: str | Path, *, size: tuple[int, int] = (320, 240), every: int | None = None,
-         seed: int | None = None) -> Episode:
+         seed: int | None = None, learner: str | None = None) -> Episode:
     """One deterministic episode of the run's final policy, a frame every ``every`` steps
     (default: a clip of about 15 frames per simulated second). ``seed``: the env's reset seed
-    (default ``derived_seed(run seed, 2)``). ``size``: (width, height) in pixels."""
+    (default ``derived_seed(run seed, 2)``). ``size``: (width, height) in pixels. ``learner``:
+    see :func:`learner_name`."""
     import torch
 
     from acbook import envs as _envs
     from acbook.learners.rng import derived_seed, generator
 
-    spec, info, state = final_checkpoint(run_dir)
+    spec, info, state = final_checkpoint(run_dir, learner)
     check_gl()
     seed = derived_seed(int(info["seed"]), EPISODE_STREAM) if seed is None else int(seed)
     w, h = (int(x) for x in size)
@@ -175,7 +199,7 @@ def play(run_dir: str | Path, *, size: tuple[int, int] = (320, 240), every: int 
         raise ValueError(f"render size: expected positive width x height, got {w}x{h}")
     if every is not None and int(every) < 1:
         raise ValueError(f"render every: expected a whole number of steps >= 1, got {every}")
-    learner = rebuild_learner(spec, info, state)
+    learner = rebuild_learner(spec, info, state, learner, ckpt=Path(run_dir) / "ckpt" / checkpoint.LAST)
     env = _envs.make_vector_env(spec.env.model_copy(update={"backend": "gymnasium"}), seed, num_envs=1,
                                 vectorization="sync", normalize_reward=False,
                                 make_kwargs={"render_mode": "rgb_array", "width": w, "height": h})
@@ -255,11 +279,12 @@ def write_strip(frames, path: str | Path, n: int, height: int | None = None) -> 
 
 
 def render_run(run_dir: str | Path, *, frames: int = 8, size: tuple[int, int] = (320, 240),
-               every: int | None = None, strip_height: int | None = None) -> dict:
+               every: int | None = None, strip_height: int | None = None, learner: str | None = None) -> dict:
     """Render a finished run into ``<run_dir>/render/``: clip.gif, strip.png (``frames`` frames)
-    and render.json (written last, with the two files' checksums); returns render.json's content."""
+    and render.json (written last, with the two files' checksums); returns render.json's content.
+    ``learner``: see :func:`learner_name`."""
     run_dir = Path(run_dir)
-    ep = play(run_dir, size=size, every=every)
+    ep = play(run_dir, size=size, every=every, learner=learner)
     info = read_json(run_dir / "run.json")
     folder = run_dir / integrity.RENDER_DIR
     fps = ep.render_fps / ep.every

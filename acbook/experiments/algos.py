@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import inspect
 from dataclasses import dataclass
 from typing import Annotated, Any, Callable, Literal, Union
 
@@ -129,10 +130,45 @@ ALGOS: dict[str, type[_Section]] = {name: a.section for name, a in ALGORITHMS.it
 AlgoSpec = Annotated[Union[tuple(ALGOS.values())], Field(discriminator="name")]
 
 
+class LearnerError(KeyError):
+    """A learner that cannot run: not registered, not importable, not a class, or not a learner."""
+
+    def __str__(self) -> str:   # KeyError would quote the message
+        return str(self.args[0])
+
+
 def learner_class(name: str) -> type:
-    """The learner class registered for `algo.name`, or a "module:Class" path (tests, experiments)."""
+    """The learner class registered for `algo.name`, or a "module:Class" path (tests, experiments).
+
+    LearnerError (one line) unless the path imports to a class that has the methods of the
+    learner contract (`acbook.learners.base.Learner`) and is built as ``Learner(spec, seed)``."""
     target = ALGORITHMS[name].learner if name in ALGORITHMS else name
-    if ":" not in target:
-        raise KeyError(f"no learner registered for algo {name!r}; known: {', '.join(ALGORITHMS)}")
-    module, _, cls = target.partition(":")
-    return getattr(importlib.import_module(module), cls)
+    module, _, attr = target.partition(":")
+    if not module or not attr:
+        raise LearnerError(f"no learner registered for algo {name!r}; known: {', '.join(ALGORITHMS)}, "
+                           "or a class as MODULE:CLASS")
+    try:
+        cls = getattr(importlib.import_module(module), attr)
+    except ImportError as e:
+        raise LearnerError(f"{target}: cannot import module {module!r} ({type(e).__name__}: {e})") from None
+    except AttributeError:
+        raise LearnerError(f"{target}: module {module!r} has no {attr!r}") from None
+    except Exception as e:   # the module's own code failed (SyntaxError, ...)
+        raise LearnerError(f"{target}: importing module {module!r} failed ({type(e).__name__}: {e})") from None
+    if not inspect.isclass(cls):
+        raise LearnerError(f"{target}: is a {type(cls).__name__}, not a learner class")
+    missing = [m for m in _CONTRACT if not callable(getattr(cls, m, None))]
+    if missing:
+        raise LearnerError(f"{target}: is not a learner: it has no {', '.join(missing)} "
+                           "(the contract of acbook.learners.base.Learner)")
+    try:
+        inspect.signature(cls).bind(None, 0)
+    except TypeError:
+        raise LearnerError(f"{target}: is not a learner: it is not built as {attr}(spec, seed)") from None
+    except ValueError:   # no signature to inspect (a builtin type): nothing more to check
+        pass
+    return cls
+
+
+# The methods of the learner contract (its Protocol's, __init__ aside).
+_CONTRACT = ("update", "pop_episodes", "evaluate", "state_dict", "load_state_dict", "close")
