@@ -180,13 +180,16 @@ def cmd_report(a: argparse.Namespace) -> int:
         return _err("acbook report needs papermill, jupytext and nbconvert: pip install 'acbook[book]'")
     from papermill.exceptions import PapermillExecutionError
 
-    from acbook.experiments.report import report
+    from acbook.experiments.report import OutsideReport, report
 
     _load(a.spec)
     try:
-        notebook, html = report(a.spec, a.profile, _results(a), allow_stale=a.allow_stale)
+        notebook, html = report(a.spec, a.profile, _results(a), allow_stale=a.allow_stale,
+                                allow_outside=a.allow_outside_report)
     except PapermillExecutionError as e:
         return _err(f"the report notebook failed: {e.ename}: {e.evalue}")
+    except OutsideReport as e:
+        return _err(str(e))
     print(f"report    {notebook}")
     print(f"html      {html}")
     return 0
@@ -319,6 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
     results_arg(rep)
     rep.add_argument("--allow-stale", action="store_true",
                      help="report stale results (another spec hash or learner), marked as such")
+    rep.add_argument("--allow-outside-report", metavar="PATH", default=None,
+                     help="run the spec's report notebook although it lies outside the project root; PATH must "
+                          "name that notebook (a report runs its code)")
     rep.set_defaults(func=cmd_report)
 
     st = sub.add_parser("stale", help="list committed results whose spec has changed")

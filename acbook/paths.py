@@ -14,8 +14,13 @@ def repo_root() -> Path:
     """$ACBOOK_ROOT, else the checkout holding this package, else the working directory."""
     if os.environ.get("ACBOOK_ROOT"):
         return Path(os.environ["ACBOOK_ROOT"]).resolve()
+    return checkout_root() or Path.cwd()
+
+
+def checkout_root() -> Path | None:
+    """The checkout holding this package (None when acbook is installed outside one)."""
     root = Path(__file__).resolve().parents[1]
-    return root if (root / "_config.yml").is_file() else Path.cwd()
+    return root if (root / "_config.yml").is_file() else None
 
 
 def results_dir() -> Path:

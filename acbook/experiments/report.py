@@ -8,6 +8,10 @@ Beside the executed notebook goes the same as one HTML page (`to_html`) that rea
 figures are the notebook's PNG outputs, embedded as data URIs, and nbconvert's "lab" template is
 used without its script tags (require.js, MathJax and mermaid, which it would fetch from a CDN).
 The price: TeX in the notebook's Markdown shows as written, not typeset.
+
+A report notebook runs code, so `report` runs only one inside the project root or acbook's own
+checkout (after symbolic links): a spec naming another (an absolute path, a `../` path) is refused
+unless the caller names that same notebook in ``allow_outside`` (`acbook report --allow-outside-report PATH`).
 """
 
 from __future__ import annotations
@@ -17,11 +21,28 @@ from pathlib import Path
 from acbook.experiments.aggregate import load_runs
 from acbook.experiments.spec import SpecError, load_spec, resolve
 from acbook.experiments.staleness import why_stale
-from acbook.paths import from_root, results_dir
+from acbook.paths import checkout_root, from_root, repo_root, results_dir
 
 
 class StaleResults(Exception):
     """Results of another spec hash or learner, refused by `report` without allow_stale."""
+
+
+class OutsideReport(Exception):
+    """A spec's report notebook lies outside the project root and the caller did not name it."""
+
+
+def check_inside(nb_path: Path, source: str | None, allow_outside: str | Path | None = None) -> None:
+    """OutsideReport (one line) unless ``nb_path`` resolves inside the project root or acbook's
+    checkout (its book/reports/ serve any project), or is the notebook ``allow_outside`` names."""
+    real, root = nb_path.resolve(), repo_root().resolve()
+    if any(real.is_relative_to(r) for r in (root, checkout_root()) if r is not None):
+        return
+    if allow_outside is not None and Path(allow_outside).resolve() == real:
+        return
+    named = f" (--allow-outside-report names {Path(allow_outside).resolve()})" if allow_outside is not None else ""
+    raise OutsideReport(f"{source}: report: {real} is outside the project root {root}{named}; a report runs its "
+                        f"code, so acbook runs it only if you pass --allow-outside-report {real}")
 
 
 def stale_runs(spec_file, profile: str, results: str | Path) -> list[tuple[str, str]]:
@@ -62,13 +83,14 @@ def to_html(notebook: str | Path) -> Path:
 
 
 def report(spec_path: str | Path, profile: str = "short", results: str | Path | None = None,
-           allow_stale: bool = False) -> tuple[Path, Path]:
+           allow_stale: bool = False, allow_outside: str | Path | None = None) -> tuple[Path, Path]:
     """Execute the spec's report notebook with papermill and write it as HTML too; returns the
     paths of the executed notebook and of the HTML page.
 
     Parameters injected: `spec` (absolute path), `profile`, `results` (absolute), `report_dir`
     (absolute: where the notebook should save its figures) and `allow_stale`. The notebook path
-    is relative to the project root; it runs with its own folder as working directory.
+    is relative to the project root; it runs with its own folder as working directory. A notebook
+    outside the project root runs only if ``allow_outside`` names it (OutsideReport).
     """
     import jupytext
     import nbformat
@@ -80,6 +102,7 @@ def report(spec_path: str | Path, profile: str = "short", results: str | Path | 
     if not sf.report:
         raise SpecError([("report", "this spec names no report notebook")], sf.source)
     nb_path = from_root(sf.report)
+    check_inside(nb_path, sf.source, allow_outside)
     if not nb_path.is_file():
         raise SpecError([("report", f"no such file: {nb_path} (paths are relative to the project root)")],
                         sf.source)
