@@ -30,10 +30,13 @@ __all__ = [
     "Trajectory",
     "advantages",
     "bellman_residual",
+    "discounted_visitation",
+    "expected_return",
     "gridworld",
     "policy_evaluation",
     "policy_from_table",
     "q_values",
+    "random_mdp",
     "reward_vector",
     "sample_trajectory",
     "soft_optimal_q",
@@ -290,6 +293,41 @@ def advantages(mdp: FiniteMDP, pi) -> torch.Tensor:
     return q_values(mdp, pi, V) - V[:, None]
 
 
+def _start(mdp: FiniteMDP, rho0) -> torch.Tensor:
+    rho0 = _tensor(rho0, "rho0")
+    if rho0.shape != (mdp.num_states,):
+        raise ValueError(f"rho0 must have shape [S] = [{mdp.num_states}] (the start distribution), got {_shape(rho0)}")
+    if (rho0 < 0).any() or abs(rho0.sum().item() - 1.0) > _ATOL:
+        raise ValueError(f"rho0 must be a distribution over states (>= 0, sums to 1), got {rho0.tolist()}")
+    return rho0
+
+
+def expected_return(mdp: FiniteMDP, pi, rho0) -> torch.Tensor:
+    """J(π) = Σ_s ρ₀(s) V^π(s): the expected discounted return from a start drawn from ``rho0`` [S].
+
+    A scalar tensor, differentiable in ``pi``. See chapter 9.
+    """
+    return _start(mdp, rho0) @ policy_evaluation(mdp, pi)
+
+
+def discounted_visitation(mdp: FiniteMDP, pi, rho0) -> torch.Tensor:
+    """d^π [S] = (1 − γ) Σ_t γ^t Pr(s_t = s | s_0 ~ ρ₀, π), a distribution over states (sums to 1).
+
+    Computed exactly as the solution of d = (1 − γ) ρ₀ + γ P_πᵀ d, i.e. the row vector
+    (1 − γ) ρ₀ᵀ (I − γ P_π)⁻¹: row, not column, since mass flows from s to s' along P_π[s, s'].
+    Needs γ < 1. Terminal states absorb: whatever their rows of P say, mass that reaches one stays
+    there (r and A^π are 0 there, so it adds nothing to any expectation under d^π). With it
+    J(π) = Σ_s d^π(s) r_π(s) / (1 − γ). Differentiable in ``pi``. See chapter 9.
+    """
+    if not mdp.gamma < 1.0:
+        raise ValueError("the discounted visitation needs gamma < 1 (with gamma = 1 it is not a distribution)")
+    rho0 = _start(mdp, rho0)
+    P_pi = transition_matrix(mdp, pi)
+    eye = torch.eye(mdp.num_states, dtype=torch.float64)
+    P_pi = torch.where(mdp.terminal[:, None], eye, P_pi)
+    return (1.0 - mdp.gamma) * torch.linalg.solve((eye - mdp.gamma * P_pi).T, rho0)
+
+
 def bellman_residual(mdp: FiniteMDP, pi, V) -> torch.Tensor:
     """(T^π V) - V [S], where T^π V = r_π + γ P_π V off terminal states and 0 on them.
 
@@ -300,6 +338,18 @@ def bellman_residual(mdp: FiniteMDP, pi, V) -> torch.Tensor:
         raise ValueError(f"V must have shape [S] = [{mdp.num_states}], got {_shape(V)}")
     backup = reward_vector(mdp, pi) + mdp.gamma * transition_matrix(mdp, pi) @ V
     return torch.where(mdp.terminal, 0.0, backup) - V
+
+
+def random_mdp(num_states: int, num_actions: int, *, gamma: float, seed: int) -> FiniteMDP:
+    """A small MDP with random dynamics, for exact checks: P[s, a] uniform on the simplex (flat
+    Dirichlet), R[s, a] uniform in [0, 1), no terminal states; the same ``seed`` gives the same MDP.
+    See chapter 9.
+    """
+    integer(num_states, "num_states", low=1), integer(num_actions, "num_actions", low=1)
+    g = torch.Generator().manual_seed(integer(seed, "seed"))
+    P = -torch.log(torch.rand(num_states, num_actions, num_states, generator=g, dtype=torch.float64))
+    R = torch.rand(num_states, num_actions, generator=g, dtype=torch.float64)
+    return FiniteMDP(P / P.sum(-1, keepdim=True), R, gamma=gamma)
 
 
 # ---------------------------------------------------------------- sampling
