@@ -12,7 +12,7 @@ MAX_LINES = 120
 # Layer of each module (higher layers may import lower ones and their own, never higher ones).
 NETWORKS = {"nets", "envs", "buffers", "fitting"}  # fitting: critics fitted to targets (ch. 4-5)
 EXPERIMENT_TOOLS = {"render"}  # acbook.render: a finished run's pictures, beside experiments/
-BOOK_HELPERS = {"check", "display", "plots", "profiles"}  # used by the chapters, above everything
+BOOK_HELPERS = {"check", "display", "exercises", "plots", "profiles"}  # used by the chapters, above everything
 
 
 def layer(module: str) -> int:
