@@ -133,6 +133,37 @@ def wall_clock(run: dict) -> tuple[np.ndarray, np.ndarray]:
     return np.array(steps), np.array(seconds)
 
 
+def eval_curve(run: dict, x: str = "steps") -> dict:
+    """One seed's deterministic evaluations as a curve: {"x": [E], "mean": [E], "std": [E]}.
+
+    ``mean`` and ``std`` are evals.csv's mean_return and std_return (over the evaluation's
+    episodes, not over seeds). x: "steps" (env steps) or "seconds" (training wall-clock, from
+    `wall_clock`). With "seconds", evaluations past the last logged update are left out: a run
+    that is still writing may have logged an evaluation before the update row that times it.
+    See chapter 11.
+    """
+    if x not in ("steps", "seconds"):
+        raise ValueError(f"x must be 'steps' or 'seconds', got {x!r}")
+    rows = run.get("evals") or []
+    at = np.array([r["env_step"] for r in rows], float)
+    mean = np.array([r["mean_return"] for r in rows], float)
+    std = np.array([r["std_return"] for r in rows], float)
+    if x == "seconds":
+        clock_steps, clock_seconds = wall_clock(run)
+        keep = at <= clock_steps[-1]
+        at, mean, std = np.interp(at[keep], clock_steps, clock_seconds), mean[keep], std[keep]
+    return {"x": at, "mean": mean, "std": std}
+
+
+def eval_at(run: dict, step: float) -> float | None:
+    """A seed's evaluation return at env step ``step``, interpolated linearly between the two
+    evaluations around it; None when the seed has not evaluated at or past ``step`` yet."""
+    c = eval_curve(run)
+    if not len(c["x"]) or c["x"][-1] < step:
+        return None
+    return float(np.interp(step, c["x"], c["mean"]))
+
+
 def learning_curves(seeds: dict, points: int = 50, source: str = "evals", stat: str = "iqm",
                     reps: int = 1000, alpha: float = 0.05, seed: int = 0, x: str = "steps") -> dict:
     """Per-seed curves interpolated on a common grid, with a bootstrap band.
