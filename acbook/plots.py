@@ -241,6 +241,31 @@ def panels(specs, *, xlabel, size=(7.2, 3.0), sharex=True):
 
 
 @_plot
+def panel_grid(rows, *, size=(9.0, 6.0), sharex=False, sharey=False):
+    """Rows of panels, each drawn as :func:`panels` draws one (chapter 11).
+
+    ``rows`` is a list of rows, each a list of panel dicts as :func:`panels` takes them
+    (``series``, ``ylabel``, ``xlabel``, ``title``, ``logx``, ``hlines``, ``vlines``, ``xlim``,
+    ``ylim``, ``legend``: default, a legend in each row's first panel). ``sharex``, ``sharey``: as
+    matplotlib's ("row": one y axis per row; default: each panel its own axes).
+    """
+    fig, axes = _subplots(len(rows), max(len(r) for r in rows), figsize=size, sharex=sharex, sharey=sharey,
+                          squeeze=False)
+    for i, row in enumerate(rows):
+        for j, spec in enumerate(row):
+            ax = axes[i][j]
+            _draw(ax, spec["series"], logx=spec.get("logx", False), logy=spec.get("logy", False),
+                  hlines=spec.get("hlines", ()), vlines=spec.get("vlines", ()), xticks=spec.get("xticks"),
+                  xlim=spec.get("xlim"), ylim=spec.get("ylim"),
+                  legend=spec.get("legend", "best" if j == 0 else False))
+            ax.set(xlabel=spec.get("xlabel", ""), ylabel=spec.get("ylabel", ""))
+            if spec.get("title"):
+                ax.set_title(spec["title"])
+    fig.tight_layout()
+    return fig
+
+
+@_plot
 def corridor_fits(x, exact, fits, hidden):
     """Critics' values along a corridor against the exact ones, unseen cells shaded (chapter 4).
 
