@@ -126,7 +126,8 @@ def cmd_run(a: argparse.Namespace) -> int:
     progress = False if a.no_progress else None
     results = _results(a)
     for seed in seeds:   # refuse before the first seed runs
-        check_run_dir(run_dir_for(spec, a.profile, a.variant, seed, results), spec, a.learner, a.force)
+        check_run_dir(run_dir_for(spec, a.profile, a.variant, seed, results), spec, a.learner, a.force,
+                      a.approximate_resume)
     done: list[RunResult] = []
     with signals.stop_on_signals():
         for seed in seeds:
@@ -134,7 +135,7 @@ def cmd_run(a: argparse.Namespace) -> int:
                 break
             try:
                 r = run_seed(spec, seed, profile=a.profile, variant=a.variant, results=results, force=a.force,
-                             progress=progress, learner=a.learner)
+                             progress=progress, learner=a.learner, approximate_resume=a.approximate_resume)
             except signals.Interrupted:
                 done.append(RunResult(str(run_dir_for(spec, a.profile, a.variant, seed, results)), "interrupted"))
                 break
@@ -149,6 +150,21 @@ def cmd_run(a: argparse.Namespace) -> int:
         if signals.requested():
             return _stopped(done, len(seeds))
     return 1 if any(r.status == "failed" for r in done) else 0
+
+
+def cmd_handoff(a: argparse.Namespace) -> int:
+    from acbook.experiments import handoff
+    from acbook.experiments.runner import run_dir_for
+
+    spec = resolve(_load(a.spec), a.profile, a.variant)
+    results = _results(a)
+    for seed in a.seed if a.seed is not None else spec.seeds:
+        run_dir = run_dir_for(spec, a.profile, a.variant, seed, results)
+        info = handoff.write(run_dir)
+        size = sum(f.stat().st_size for f in handoff.folder(run_dir).iterdir()) / 2**20
+        print(f"handoff   {handoff.folder(run_dir)}  update {info['updates']}, {info['env_steps']} steps, "
+              f"{size:.1f} MiB")
+    return 0
 
 
 def cmd_sweep(a: argparse.Namespace) -> int:
@@ -306,7 +322,19 @@ def build_parser() -> argparse.ArgumentParser:
     common(r, "seeds to run (default: the spec's seeds)")
     r.add_argument("--variant", default=BASELINE)
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--approximate-resume", action="store_true",
+                   help="resume an EnvPool or async run from its checkpoint with fresh episodes (networks, optimizer, "
+                        "normalizer statistics and RNG restored; recorded in run.json)")
     r.set_defaults(func=cmd_run)
+
+    h = sub.add_parser("handoff", help="copy a run's latest checkpoint into <run dir>/handoff/, small enough for "
+                                       "git, so that a clone on another machine resumes it")
+    h.add_argument("spec", metavar="SPEC")
+    h.add_argument("--profile", default="full", help="smoke | short | full | ... (default: full)")
+    h.add_argument("--variant", default=BASELINE)
+    h.add_argument("--seed", type=_seed, nargs="+", help="seeds to hand off (default: the spec's seeds)")
+    results_arg(h)
+    h.set_defaults(func=cmd_handoff)
 
     s = sub.add_parser("sweep", help="train every variant x seed")
     common(s, "seeds to run (default: the spec's seeds)")
@@ -359,6 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from acbook.experiments.artifacts import DamagedFile, ResultsWriteError
+    from acbook.experiments.handoff import HandoffError
     from acbook.experiments.report import StaleResults
     from acbook.experiments.runner import RunConflict
     from acbook.experiments.signals import Interrupted, exit_code
@@ -369,7 +398,7 @@ def main(argv: list[str] | None = None) -> int:
     except SpecError as e:
         print(e, file=sys.stderr)
         return 1
-    except (RunConflict, DamagedFile, ResultsWriteError, StaleResults, FileNotFoundError) as e:
+    except (RunConflict, DamagedFile, ResultsWriteError, StaleResults, FileNotFoundError, HandoffError) as e:
         return _err(str(e))
     except OSError as e:
         where = f"{e.filename}: " if e.filename else ""

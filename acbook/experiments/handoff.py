@@ -172,7 +172,8 @@ def restore(run_dir: Path, state: dict, learner: Any, approximate: bool) -> bool
     """Put a handoff's state into a fresh learner; True when the resume is exact (see module)."""
     info, small = state["handoff"], state["learner"]
     if small["loop"]["env"] != _REPLAYED:
-        learner.load_state_dict(small)
+        with checkpoint.unpickling(folder(run_dir) / checkpoint.LAST):
+            learner.load_state_dict(small)
         return False
     out = folder(run_dir)
     actions = [np.load(out / p["file"], mmap_mode="r") for p in info["actions"]]
@@ -190,5 +191,6 @@ def restore(run_dir: Path, state: dict, learner: Any, approximate: bool) -> bool
                            f"({', '.join(differ) or 'the current observation'} differ: another MuJoCo build or "
                            "CPU?); resume it anyway with `acbook run --approximate-resume`")
     loop = {**small["loop"], "obs": learner.loop.obs, "prev_done": learner.loop.prev_done}
-    learner.load_state_dict({**small, "loop": loop})
+    with checkpoint.unpickling(out / checkpoint.LAST):
+        learner.load_state_dict({**small, "loop": loop})
     return not differ and same_obs
