@@ -256,3 +256,19 @@ def test_panels_take_their_own_limits_scales_and_labels():
     assert left.get_xscale() == "log" and right.get_xscale() == "linear"
     assert right.get_xlim() == (0, 2)
     assert left.get_xlabel() == "steps" and right.get_xlabel() == "seconds"
+
+
+def test_panel_grid_rows_of_panels_each_with_its_own_scale_and_a_legend_per_row():
+    band = {"x": [1, 10, 100], "y": [1, 2, 3], "band": ([0, 1, 2], [2, 3, 4]), "label": "run"}
+    rows = [[{"series": [band], "logx": True, "ylabel": "return", "xlabel": "steps", "title": "PPO"},
+             {"series": [{"x": [0, 0.5], "y": [1, 3]}], "vlines": [(0.8, "C1", ":")], "xlabel": "hours"}],
+            [{"series": [{"x": [1, 2], "y": [5, 6], "yerr": [1, 1], "style": "s", "label": "published"}],
+              "xlabel": "steps"},
+             {"series": [{"x": [0, 1], "y": [5, 7]}], "xlabel": "hours"}]]
+    fig = plots.panel_grid(rows, sharey="row")
+    (a, b), (c, d) = np.array(fig.axes).reshape(2, 2)
+    assert a.get_xscale() == "log" and b.get_xscale() == "linear" and a.get_title() == "PPO"
+    assert a.get_legend() is not None and b.get_legend() is None and c.get_legend() is not None
+    assert b.get_lines()[-1].get_xdata()[0] == 0.8                       # the guide
+    assert a.get_ylim() == b.get_ylim() and c.get_ylim() == d.get_ylim()   # one y axis per row
+    assert a.get_xlabel() == "steps" and d.get_xlabel() == "hours"
