@@ -10,6 +10,7 @@ forward velocity.
 
 from __future__ import annotations
 
+import os
 import statistics
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,8 +81,6 @@ def policy_state(actor: torch.nn.Module, network) -> dict:
 
 def save(path: str | Path, learner) -> None:
     """Write ``learner``'s policy (its ``policy_state()``, the env section, the normalizer) to ``path``."""
-    from acbook.experiments.artifacts import atomic_write
-
     norm = _envs.find_wrapper(learner.loop.env, gym.wrappers.vector.NormalizeObservation)
     state = learner.policy_state()
     env = {k: v for k, v in learner.spec.env.model_dump().items()}
@@ -94,7 +93,10 @@ def save(path: str | Path, learner) -> None:
     obs_dim = int(np.prod(learner.loop.env.single_observation_space.shape))
     blob = {"format": FORMAT, "kind": state["kind"], "network": state["network"], "params": state["params"],
             "obs_dim": obs_dim, "action": action, "env": env, "obs_rms": obs_rms}
-    atomic_write(path, lambda f: torch.save(blob, f))
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    torch.save(blob, tmp)
+    os.replace(tmp, path)   # a reader sees the old file or the new one, never half of one
 
 
 def load(path: str | Path) -> Policy:

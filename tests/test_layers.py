@@ -12,13 +12,14 @@ MAX_LINES = 120
 # Layer of each module (higher layers may import lower ones and their own, never higher ones).
 NETWORKS = {"nets", "envs", "buffers", "fitting"}  # fitting: critics fitted to targets (ch. 4-5)
 EXPERIMENT_TOOLS = {"render"}  # acbook.render: a finished run's pictures, beside experiments/
-BOOK_HELPERS = {"check", "display", "exercises", "plots", "profiles"}  # used by the chapters, above everything
+# used by the chapters, above everything
+BOOK_HELPERS = {"check", "display", "exercises", "exercises_ppo", "plots", "profiles"}
 
 
 def layer(module: str) -> int:
     parts = module.split(".")[1:]  # drop "acbook"
     head = parts[0] if parts else ""
-    if head == "learners":
+    if head == "learners" or head == "policy":   # acbook.policy: a learner's trained policy on its own
         return 2
     if head == "experiments" or head in EXPERIMENT_TOOLS:
         return 3
