@@ -26,6 +26,7 @@ launch_buttons:
 sphinx:
   extra_extensions:
     - sphinx-mathjax-offline        # MathJax 3 served from _static: formulas render without network
+    - sphinx_exercise               # {exercise} / {solution}: numbered exercises, solutions folded
   local_extensions:
     acbook_book: book/_ext          # appendix read last, page scripts once, the book's CSS
   config:
