@@ -3,7 +3,7 @@
 A checker takes the reader's function, calls it on a fixed set of cases (episode ends of both
 kinds, ``[T]`` and ``[T, N]`` shapes, a single step, γ = 0 and γ = 1, ...), and compares each
 answer with acbook's own implementation (``acbook.returns``, ``acbook.tabular``, ...) or with an
-independent computation; no expected value is typed in. It prints one line: right on every case,
+independent computation; no expected value is typed in. It prints one message: right on every case,
 or the first case that fails, with its inputs, what came back and what was expected, and, where the
 answer is what a common mistake gives, which mistake. A wrong answer, an exception or a wrong shape
 never raises: the reader gets a message, not a traceback. Each checker returns a :class:`Verdict`,
@@ -18,6 +18,7 @@ position, in the order each checker's docstring gives. One checker per exercise,
 from __future__ import annotations
 
 import math
+import textwrap
 import warnings
 from dataclasses import dataclass, field
 from typing import Callable
@@ -189,17 +190,15 @@ def _call(fn, args):
 
 def _diagnose(out, case: Case, task: _Task) -> str:
     """The mistake whose answer the reader's matches on this case, as a hint (or nothing)."""
-    got = _as_answer(out)
-    if isinstance(got, str):
+    got, want = _as_answer(out), _t(case.expected)
+    if isinstance(got, str) or got.shape != want.shape:
         return ""
     for m in task.mistakes:
         wrong, err = _call(m.answer, tuple(_fresh(a) for a in case.args))
-        if err is not None or wrong is None:
+        wrong = _as_answer(wrong) if err is None else err
+        if isinstance(wrong, str) or wrong.shape != want.shape:
             continue
-        wrong = _as_answer(wrong)
-        if isinstance(wrong, str) or wrong.shape != got.shape or bool(_close(wrong, _t(case.expected), task.rtol, task.atol).all()):
-            continue
-        if bool(_close(got, wrong, task.rtol, task.atol).all()):
+        if not _close(wrong, want, task.rtol, task.atol).all() and _close(got, wrong, task.rtol, task.atol).all():
             return f" That is what you get when {m.what}."
     return ""
 
@@ -234,8 +233,8 @@ def _default_compare(out, args, case: Case, task: _Task) -> str | None:
 
 
 def _verdict(passed: bool, message: str, case, quiet: bool) -> Verdict:
-    if not quiet:
-        print(message)
+    if not quiet:  # wrapped to fit a notebook's or the book's column; the Verdict keeps one line
+        print(textwrap.fill(message, 76, break_long_words=False, break_on_hyphens=False))
     return Verdict(passed, message, case)
 
 
@@ -640,6 +639,8 @@ def check_actor_loss(fn, quiet: bool = False) -> Verdict:
 def _compare_loss(out, args, case: Case, task: _Task) -> str | None:
     """The value, then the gradient with respect to log_prob, then no gradient into the advantages."""
     lp, adv, mask = args
+    if out is None:
+        return _as_answer(out)
     if not isinstance(out, torch.Tensor):
         return (f"it returned a {type(out).__name__}; return the tensor itself (no .item()), so that "
                 f"the loss can be differentiated")

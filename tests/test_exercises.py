@@ -1,9 +1,12 @@
 """The exercise checkers (acbook.exercises): each accepts a right answer written from scratch and
-rejects known-wrong answers with the message that names the mistake."""
+rejects known-wrong answers with the message that names the mistake; and every chapter 1-8 has its
+exercises, each solution after its exercise, folded, and required to pass its checker in CI."""
 
 import math
+import re
 from pathlib import Path
 
+import jupytext
 import pytest
 import torch
 
@@ -118,7 +121,9 @@ def test_a_right_answer_passes(check, fn, capsys):
     verdict = accepts(check, fn)
     assert capsys.readouterr().out == ""  # quiet prints nothing
     check(fn)
-    assert capsys.readouterr().out.strip() == verdict.message  # otherwise exactly one line
+    printed = capsys.readouterr().out
+    assert " ".join(printed.split()) == verdict.message  # otherwise the message, wrapped
+    assert max(len(line) for line in printed.splitlines()) <= 76
     assert verdict.require() is verdict
 
 
@@ -285,3 +290,33 @@ def test_errors_none_and_in_place_changes_are_messages_not_tracebacks():
 def test_large_inputs_print_by_shape():
     msg = rejects(E.check_normalize_advantages, lambda a, m: normalize(a, m) if a.numel() < 100 else a, "[64, 8]")
     assert "a tensor of shape [64, 8]" in msg
+# ---------------------------------------------------------------- the chapters' exercises
+
+CHAPTERS = sorted(p for p in (ROOT / "book").glob("0[1-8]_*.md"))
+START = re.compile(r"```\{(exercise|exercise-start)\}[^\n]*\n:label: ([\w-]+)")
+SOLUTION = re.compile(r"```\{(solution|solution-start)\} ([\w-]+)\n((?::[^\n]*\n)*)")
+
+
+def _cells(path):
+    return jupytext.read(path).cells
+
+
+@pytest.mark.parametrize("path", CHAPTERS, ids=[p.stem for p in CHAPTERS])
+def test_each_chapter_has_two_exercises_and_a_checked_solution_after_each(path):
+    cells = _cells(path)
+    exercises, solutions = {}, {}
+    for i, c in enumerate(cells):
+        if c.cell_type == "markdown":
+            exercises |= {m.group(2): (i, m.start()) for m in START.finditer(c.source)}
+            for m in SOLUTION.finditer(c.source):
+                solutions[m.group(2)] = (i, m.start())  # (cell, offset): the notebook's order
+                assert ":class: dropdown" in m.group(3), f"{path.name}: solution to {m.group(2)} is not folded"
+    assert len(exercises) >= 2, f"{path.name}: {len(exercises)} exercise(s)"
+    assert set(solutions) == set(exercises), f"{path.name}: exercises {set(exercises)}, solutions {set(solutions)}"
+    for label, i in exercises.items():
+        assert solutions[label] > i, f"{path.name}: the solution to {label} comes before the exercise"
+    code = [c.source for c in cells if c.cell_type == "code"]
+    calls = [name for name in E.__all__ if name.startswith("check_") and any(f"{name}(" in s for s in code)]
+    assert calls, f"{path.name}: no exercise calls a checker"
+    for name in calls:  # each checker a solution calls is also required to pass, in a cell CI runs
+        assert any(f"{name}(" in s and ".require()" in s for s in code), f"{path.name}: {name} is never required to pass"
