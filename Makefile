@@ -1,6 +1,7 @@
 # acbook: `make book` builds the executed book (at PROFILE=short unless told otherwise),
-# `make test` runs every test, `make chapter CH=05 PROFILE=short` executes one chapter; all set up
-# the environment on first use. `make env` does only the set-up.
+# `make test` runs the fast tier of the tests, `make test-all` every test, `make chapter CH=05
+# PROFILE=short` executes one chapter; all set up the environment on first use. `make env` does only
+# the set-up.
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -9,7 +10,7 @@ NBDIR  := _build/nbval
 PROFILE ?= short
 STAGE  := _build/src
 
-.PHONY: env test book chapter chapters browser-test clean
+.PHONY: env test test-all book chapter chapters browser-test clean
 env: $(STAMP)
 
 $(STAMP): pyproject.toml constraints.txt
@@ -23,9 +24,15 @@ chapters: env
 	@rm -rf $(NBDIR) && mkdir -p $(NBDIR)
 	@for f in book/*.md; do $(BIN)/jupytext --quiet --to ipynb -o $(NBDIR)/$$(basename $$f .md).ipynb $$f; done
 
-# Unit tests, then every chapter re-executed through nbval: a wrong number anywhere fails.
+# Every chapter re-executed through nbval (a wrong number anywhere fails) and the unit tests, spread
+# over the cores by pytest-xdist; --dist loadfile keeps each notebook's cells on one worker, in order,
+# in one kernel. `make test` leaves out the tests marked slow (pyproject.toml); `make test-all` runs them.
+PYTEST := $(BIN)/python -m pytest -q $(NBDIR) tests --nbval-lax -p no:cacheprovider -n auto --dist loadfile --durations=15
 test: chapters
-	$(BIN)/python -m pytest -q tests $(NBDIR) --nbval-lax -p no:cacheprovider
+	$(PYTEST) -m "not slow"
+
+test-all: chapters
+	$(PYTEST)
 
 # The book at one profile: the chapters are staged as notebooks with `profile` injected (each page
 # then offers its .ipynb), executed by Jupyter Book; a cell error fails the build. The appendix reads
