@@ -1,6 +1,7 @@
 """A wrong expected value in a chapter must fail the chapter run (the nbval path `make test` uses)."""
 
 import ast
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -40,7 +41,9 @@ def _mutate_first_claim(text: str) -> tuple[str, str, str]:
     raise AssertionError("no check(label, value, <number>) call found to mutate")
 
 
-@pytest.mark.parametrize("chapter", ["intro.md", "01_recap.md", "06_nstep_gae.md"])
+# `make test` mutates one chapter; the others prove the same path again (`make test-all`).
+@pytest.mark.parametrize("chapter", [pytest.param("intro.md", marks=pytest.mark.slow), "01_recap.md",
+                                     pytest.param("06_nstep_gae.md", marks=pytest.mark.slow)])
 def test_wrong_lecture_number_fails_the_chapter(chapter, tmp_path):
     src = ROOT / "book" / chapter
     if not src.exists():
@@ -51,6 +54,7 @@ def test_wrong_lecture_number_fails_the_chapter(chapter, tmp_path):
     run = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "--nbval-lax", "-p", "no:cacheprovider", str(path)],
         capture_output=True, text=True, cwd=tmp_path, timeout=600,
+        env={**os.environ, "ACBOOK_LEDGER": str(tmp_path / "claims")},   # not _build/claims, which nbval's run writes
     )
     assert run.returncode != 0, f"changing the claim {old} -> {new} did not fail the chapter:\n{run.stdout}"
     assert "ClaimMismatch" in run.stdout, run.stdout[-3000:]

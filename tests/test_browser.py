@@ -26,6 +26,7 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow   # a smoke build of the book and Chromium: `make test-all`
 ROOT = Path(__file__).resolve().parents[1]
 WIDTHS = {"desktop": 1280, "phone": 390}
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

@@ -51,6 +51,7 @@ def run_in_process(tmp_path, spec_path, results, **env) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow   # a memory peak: a 139 MB buffer through two runner processes
 def test_a_100k_row_buffer_round_trips_through_the_runner_with_one_copy_in_memory(tmp_path):
     spec_path = write_spec(tmp_path, SPEC_BUF)
     results = tmp_path / "results"

@@ -9,6 +9,8 @@ agrees to about 1e-5 of each block's range (contact forces a few 1e-4), not exac
 against itself under the same check is exact); its info's x_position is not qpos[0]; where termination and the time limit fall on the
 same step EnvPool says terminated=False, which the adapter corrects; its reset noise comes from
 its own random stream.
+
+The env checks are marked slow (`make test-all`); `make test` keeps the spec check at the end.
 """
 
 from types import SimpleNamespace as NS
@@ -43,6 +45,7 @@ def blocks(x):
     return out
 
 
+@pytest.mark.slow
 def test_interface_matches_gymnasium():
     env = make_vector_env(spec(), 0)
     ref = gym.make(ID)
@@ -59,6 +62,7 @@ def test_interface_matches_gymnasium():
     env.close()
 
 
+@pytest.mark.slow
 def test_next_step_autoreset_and_episode_statistics():
     """Step 3 ends by the time limit; step 4 is a reset transition: reward 0, its action ignored."""
     rng = np.random.default_rng(0)
@@ -82,6 +86,7 @@ def test_next_step_autoreset_and_episode_statistics():
     assert "_episode" not in steps[3][4] or not steps[3][4]["_episode"].any()
 
 
+@pytest.mark.slow
 def test_seeding_like_gymnasium_sub_env_i_gets_seed_plus_i():
     env = EnvPoolVectorEnv(ID, 3, 7)
     a, _ = env.reset(seed=7)
@@ -99,6 +104,7 @@ def test_seeding_like_gymnasium_sub_env_i_gets_seed_plus_i():
     one.close()
 
 
+@pytest.mark.slow
 def test_reset_noise_is_uniform_plus_minus_0_01_around_the_initial_pose():
     """Both draw qpos = init_qpos + U(-0.01, 0.01) and qvel likewise (std 0.01 / sqrt(3))."""
     n = 256
@@ -118,6 +124,7 @@ def _gym_from(ref, obs):
     ref.set_state(np.concatenate([[0.0, 0.0], obs[:22]]), obs[22:45])
 
 
+@pytest.mark.slow
 def test_one_step_from_the_same_state_matches_gymnasium():
     n, steps = 4, 120
     env = EnvPoolVectorEnv(ID, n, 3)
@@ -163,6 +170,7 @@ def test_one_step_from_the_same_state_matches_gymnasium():
     env.close()
 
 
+@pytest.mark.slow
 def test_gymnasium_against_itself_is_exact_under_the_same_check():
     """The control for the check above: the residual there is EnvPool's, not the method's."""
     a_env, b_env = gym.make(ID).unwrapped, gym.make(ID).unwrapped
@@ -177,6 +185,7 @@ def test_gymnasium_against_itself_is_exact_under_the_same_check():
         assert np.allclose(obs, b_obs, rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_zero_action_episode_length_matches_gymnasium():
     """Doing nothing, the humanoid falls after 40 or 41 steps in both (over 32 sub-envs)."""
     def lengths(env):
@@ -201,6 +210,7 @@ def test_zero_action_episode_length_matches_gymnasium():
     assert (ours.min(), ours.max()) == (min(theirs), max(theirs))
 
 
+@pytest.mark.slow
 def test_termination_on_the_time_limit_step_is_kept():
     """Falling on the last step: gymnasium says terminated and truncated; so does the adapter."""
     ref = gym.make(ID, max_episode_steps=40)
@@ -216,6 +226,7 @@ def test_termination_on_the_time_limit_step_is_kept():
     assert tr.all() and fallen.any() and np.array_equal(te, fallen)
 
 
+@pytest.mark.slow
 def test_snapshot_keeps_statistics_only_and_restore_reseeds():
     for normalize in (True, False):
         env = make_vector_env(spec(num_envs=2, normalize_obs=normalize), 0)

@@ -3,6 +3,7 @@
 A real PPO smoke run on Hopper-v5 (512 steps) is made once; its episode is rendered at a small size
 and compared with an independent replay of the same policy in a plain, non-rendering gymnasium env.
 Where no offscreen GL context can be made (no EGL), the rendering tests are skipped with the cause.
+The tests that draw frames are marked slow (`make test-all`); the checks around them stay in `make test`.
 """
 
 import shutil
@@ -74,6 +75,7 @@ def _replay(run_dir: Path, seed: int) -> tuple[float, int]:
     return total, steps
 
 
+@pytest.mark.slow
 def test_play_draws_frames_of_the_episode_an_independent_replay_gives(project):
     _, run_dir = project
     ep = _or_skip(lambda: render.play(run_dir, size=SIZE, every=5))
@@ -85,6 +87,7 @@ def test_play_draws_frames_of_the_episode_an_independent_replay_gives(project):
     assert ep.ret == pytest.approx(ret, rel=1e-12, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_render_run_writes_small_files_that_verify_and_stale_accept(project):
     root, run_dir = project
     rec = _or_skip(lambda: render.render_run(run_dir, frames=4, size=SIZE, every=5))
@@ -109,6 +112,7 @@ def test_render_run_writes_small_files_that_verify_and_stale_accept(project):
     assert shown.record == rec
 
 
+@pytest.mark.slow
 def test_a_changed_picture_is_stale_and_shown_as_a_note(project, tmp_path):
     root, run_dir = project
     if not (run_dir / "render" / "render.json").is_file():
@@ -124,6 +128,7 @@ def test_a_changed_picture_is_stale_and_shown_as_a_note(project, tmp_path):
     assert note.record is None and "strip.png changed" in note.data
 
 
+@pytest.mark.slow
 def test_verify_reruns_a_rendered_seed_as_any_other(project, tmp_path):
     from acbook.experiments.verify import verify_seed
 
@@ -163,6 +168,7 @@ def test_cli_refuses_an_unfinished_run_and_a_missing_checkpoint(tmp_path, projec
     assert "acbook run specs/ppo-hopper.yaml --profile smoke --variant baseline --seed 0" in err
 
 
+@pytest.mark.slow
 def test_cli_writes_the_pictures(tmp_path, project, capsys):
     _, run_dir = project
     copy = tmp_path / "ppo-hopper" / "smoke" / "baseline" / "seed=0"
@@ -234,6 +240,7 @@ def _replay_with(learner, spec, seed: int) -> tuple[float, int]:
     return total, steps
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec_name", ["sac-humanoid", "ppo-humanoid"])   # a replay buffer; an EnvPool run
 def test_humanoid_runs_render_as_they_replay(spec_name, tmp_path):
     torch.set_num_threads(1)
@@ -254,6 +261,7 @@ def test_humanoid_runs_render_as_they_replay(spec_name, tmp_path):
     assert (ep.ret, ep.steps) == (pytest.approx(ret, rel=1e-12, abs=1e-12), steps)
 
 
+@pytest.mark.slow
 def test_the_camera_follows_the_walker():
     from acbook.envs import make_vector_env
     from types import SimpleNamespace as NS

@@ -176,6 +176,7 @@ def test_resume_from_checkpoint_in_process_equals_uninterrupted(tmp_path, fake, 
     assert read_json(tmp_path / "b" / rel / "run.json")["resumed"][0]["update"] == 21
 
 
+@pytest.mark.slow   # make test's SIGKILL resume: test_runner_specs, the real learner killed the same way
 def test_resume_after_sigkill_equals_uninterrupted(tmp_path):
     """A real process killed with SIGKILL mid-run, then resumed, matches an uninterrupted run."""
     spec_dict = dict(SPEC, train={"total_steps": 1200, "checkpoint_every": 7, "log_every": 3})
@@ -270,6 +271,7 @@ def test_sweep_process_pool(tmp_path, fake):
     assert csvs(Path(out[1].run_dir)) == csvs(Path(clean.run_dir))   # same numbers in a worker
 
 
+@pytest.mark.slow   # starts a local Ray instance (seconds of start-up alone)
 @pytest.mark.skipif(__import__("importlib").util.find_spec("ray") is None,
                     reason="ray is not installed (pip install 'acbook[ray]')")
 def test_sweep_on_a_local_ray_instance(tmp_path):
