@@ -2,9 +2,9 @@
 
 Each page is served from localhost; any request elsewhere is refused and counted. At 1280 and
 390 px wide it asserts: the math is typeset (no raw ``\\(`` or ``\\[`` left in the visible text), no
-console errors, every image loads, nothing in the main column is wider than the column (code wraps,
-tables fit; a display equation may scroll inside its own box), and the page's notebook download
-link serves a notebook.
+console errors, every image loads, nothing in the main column is wider than the column or cut off
+(code and wide tables scroll inside their own box, keeping indentation and numbers whole, as a
+display equation does), and the page's notebook download link serves a notebook.
 
 The site: ``$ACBOOK_SITE`` (say ``_build/html`` after ``make book``), else a smoke-profile build made
 here. Chromium: Debian's ``chromium``, installed with apt-get when missing (as root); driven by
@@ -115,7 +115,8 @@ async () => {
     if (out(el) && !(el.parentElement && el.parentElement !== main && out(el.parentElement)))
       wide.push(el.tagName + '.' + el.className + ': ' + (el.textContent || '').trim().slice(0, 60));
   }
-  const cut = [...main.querySelectorAll('pre, table')].filter(e => e.scrollWidth > e.clientWidth + 1)
+  const clips = e => !['auto', 'scroll'].includes(getComputedStyle(e).overflowX);   // a scroll bar is no cut
+  const cut = [...main.querySelectorAll('pre, table')].filter(e => e.scrollWidth > e.clientWidth + 1 && clips(e))
       .map(e => e.tagName + ': ' + e.textContent.trim().slice(0, 60));
   const text = main.innerText;
   return {
