@@ -27,13 +27,9 @@ observation from an overwritten slot or from another episode.
 
 from __future__ import annotations
 
-import json
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
-import numpy as np
 import torch
 
 from acbook.validation import integer
@@ -42,8 +38,6 @@ from acbook.validation import shape as _shape
 __all__ = ["ReplayBuffer", "Transitions"]
 
 _ARRAYS = ("obs", "actions", "rewards", "terminated", "truncated", "valid")
-_STATE_FILE = "state.json"
-_CHUNK_BYTES = 64 << 20  # save/load move at most this much through a staging buffer at once
 
 
 @dataclass(frozen=True)
@@ -186,7 +180,8 @@ class ReplayBuffer:
     # ------------------------------------------------------------ checkpoints
 
     def arrays(self) -> dict[str, torch.Tensor]:
-        """The storage tensors by name (the large part of a checkpoint; not copies)."""
+        """The storage tensors by name (the large part of a checkpoint, not copies), which the
+        runner writes and reads back in place (:mod:`acbook.experiments.checkpoint`)."""
         return {name: getattr(self, name) for name in _ARRAYS}
 
     def state_dict(self) -> dict:
@@ -200,25 +195,8 @@ class ReplayBuffer:
         self.pos, self.steps, self.prev_done = _checked(self, state)
         self._count = int(self.valid.sum())  # the storage was read in place before
 
-    def save(self, directory: str | os.PathLike) -> None:
-        """Write each storage tensor to ``directory/<name>.npy`` and the small state to ``state.json``.
 
-        Each file is written to a temporary name and moved into place (``os.replace``). The old
-        ``state.json`` is removed first and the new one written last, so a save cut short leaves a
-        directory that :meth:`load` refuses instead of a mix of two checkpoints. CPU tensors are
-        written from their NumPy views: saving copies nothing in memory.
-        """
-        _save(self, Path(directory))
-
-    def load(self, directory: str | os.PathLike) -> None:
-        """Read a :meth:`save` directory into this buffer's preallocated tensors (no second copy).
-
-        The state and every file's header are checked before any storage is overwritten.
-        """
-        _load(self, Path(directory))
-
-
-# ---------------------------------------------------------------- checkpoint files
+# ---------------------------------------------------------------- checkpoint state
 
 
 def _checked(buf: "ReplayBuffer", state: dict) -> tuple[int, int, torch.Tensor]:
@@ -237,84 +215,3 @@ def _checked(buf: "ReplayBuffer", state: dict) -> tuple[int, int, torch.Tensor]:
     if not (isinstance(prev, list) and len(prev) == buf.num_envs):
         raise ValueError(f"ReplayBuffer.load_state_dict: prev_done must be a list of {buf.num_envs} flags")
     return pos, steps, torch.tensor(prev, dtype=torch.bool, device=buf.device)
-
-
-def _save(buf: "ReplayBuffer", d: Path) -> None:
-    d.mkdir(parents=True, exist_ok=True)
-    (d / _STATE_FILE).unlink(missing_ok=True)
-    for name, t in buf.arrays().items():
-        _atomic(d / f"{name}.npy", lambda f, t=t: _write_npy(f, t))
-    text = json.dumps(buf.state_dict())
-    _atomic(d / _STATE_FILE, lambda f: f.write(text.encode()))
-
-
-def _load(buf: "ReplayBuffer", d: Path) -> None:
-    try:
-        state = json.loads((d / _STATE_FILE).read_text())
-    except (OSError, ValueError) as err:
-        raise ValueError(f"ReplayBuffer.load: cannot read {d / _STATE_FILE} (missing or incomplete "
-                         f"checkpoint): {err}") from None
-    small = _checked(buf, state)
-    for name, t in buf.arrays().items():
-        _read_npy_into(d / f"{name}.npy", t, header_only=True)
-    for name, t in buf.arrays().items():
-        _read_npy_into(d / f"{name}.npy", t)
-    buf.pos, buf.steps, buf.prev_done = small
-    buf._count = int(buf.valid.sum())
-
-
-# ---------------------------------------------------------------- .npy files without copies
-
-
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        write(f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _np_dtype(t: torch.Tensor) -> np.dtype:
-    return torch.empty(0, dtype=t.dtype).numpy().dtype
-
-
-def _rows_per_chunk(t: torch.Tensor) -> int:
-    row = max(1, t[0].numel() * t.element_size()) if t.dim() and t.shape[0] else 1
-    return max(1, _CHUNK_BYTES // row)
-
-
-def _write_npy(f, t: torch.Tensor) -> None:
-    header = {"descr": np.lib.format.dtype_to_descr(_np_dtype(t)), "fortran_order": False,
-              "shape": tuple(t.shape)}
-    np.lib.format.write_array_header_1_0(f, header)
-    if t.device.type == "cpu":
-        t.contiguous().numpy().tofile(f)  # the tensor's own memory, no copy
-        return
-    for chunk in t.split(_rows_per_chunk(t)):
-        chunk.cpu().numpy().tofile(f)
-
-
-def _read_npy_into(path: Path, t: torch.Tensor, header_only: bool = False) -> None:
-    """Read the .npy file ``path`` into ``t`` in place, in chunks (or only check its header)."""
-    try:
-        f = open(path, "rb")
-    except OSError as err:
-        raise ValueError(f"ReplayBuffer.load: cannot open {path}: {err}") from None
-    with f:
-        version = np.lib.format.read_magic(f)
-        read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-        shape, fortran, dtype = read(f)
-        if tuple(shape) != tuple(t.shape) or dtype != _np_dtype(t) or fortran:
-            raise ValueError(f"ReplayBuffer.load: {path} holds {dtype} {_shape(shape)}, this buffer expects "
-                             f"{_np_dtype(t)} {_shape(t.shape)}")
-        if header_only:
-            return
-        for chunk in t.split(_rows_per_chunk(t)):
-            target = chunk if chunk.device.type == "cpu" else torch.empty_like(chunk, device="cpu")
-            view = memoryview(target.numpy().reshape(-1).view(np.uint8))
-            got = f.readinto(view)
-            if got != len(view):
-                raise ValueError(f"ReplayBuffer.load: {path} ends early (truncated file)")
-            if target is not chunk:
-                chunk.copy_(target)

@@ -136,43 +136,41 @@ class ActorCriticNet(nn.Module):
 
 
 class TwinQ(nn.Module):
-    """``num_critics`` Q networks Q_k(s, a), k = 1..K (default 2), as one batched MLP. See chapter 10.
+    """The two Q networks Q_1(s, a), Q_2(s, a) of SAC as one batched MLP. See chapter 10.
 
-    Layer l of all critics is one weight tensor ``[K, in, out]`` and one bias ``[K, 1, out]``, so a
-    forward pass is one ``torch.baddbmm`` per layer for all critics together, not K Python calls.
+    Layer l of both critics is one weight tensor ``[2, in, out]`` and one bias ``[2, 1, out]``, so a
+    forward pass is one ``torch.baddbmm`` per layer for both critics together, not two Python calls.
     Each critic is initialized as its own ``nn.Linear`` stack would be (PyTorch's default: weights
-    and biases uniform in ±1/sqrt(in)), independently of the others.
-    ``forward(obs [B, obs_dim], actions [B, act_dim]) -> [K, B]``: row k is Q_k.
+    and biases uniform in ±1/sqrt(in)), independently of the other.
+    ``forward(obs [B, obs_dim], actions [B, act_dim]) -> [2, B]``: row k is Q_{k+1}.
     ``hidden_dtype=torch.bfloat16`` runs the hidden layers' matmuls in bfloat16 (parameters, the
     output layer and Q stay float32): see :func:`hidden_matmul_dtype`.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256), *,
-                 activation: str = "relu", num_critics: int = 2, hidden_dtype: torch.dtype = torch.float32):
+                 activation: str = "relu", hidden_dtype: torch.dtype = torch.float32):
         super().__init__()
         if activation not in ACTIVATIONS:
             raise ValueError(f"network.activation: expected one of {sorted(ACTIVATIONS)}, got {activation!r}")
-        if isinstance(num_critics, bool) or not isinstance(num_critics, int) or num_critics < 1:
-            raise ValueError(f"TwinQ: num_critics must be an integer >= 1, got {num_critics!r}")
-        self.obs_dim, self.act_dim, self.num_critics = int(obs_dim), int(act_dim), num_critics
+        self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
         self.hidden_dtype = hidden_matmul_dtype(hidden_dtype)
         dims = [self.obs_dim + self.act_dim, *(int(h) for h in hidden), 1]
         self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
         for d_in, d_out in zip(dims[:-1], dims[1:]):
             bound = 1.0 / math.sqrt(d_in)  # nn.Linear's default init, drawn per critic
-            self.weights.append(nn.Parameter(torch.empty(num_critics, d_in, d_out).uniform_(-bound, bound)))
-            self.biases.append(nn.Parameter(torch.empty(num_critics, 1, d_out).uniform_(-bound, bound)))
+            self.weights.append(nn.Parameter(torch.empty(2, d_in, d_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(2, 1, d_out).uniform_(-bound, bound)))
         self.act = ACTIVATIONS[activation]()
 
     def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """Q_k(s, a) for every critic k: ``[K, B]``."""
+        """Q_1(s, a) and Q_2(s, a): ``[2, B]``."""
         if obs.shape[-1] != self.obs_dim or actions.shape[-1] != self.act_dim or obs.shape[:-1] != actions.shape[:-1]:
             raise ValueError(f"TwinQ: expected obs [B, {self.obs_dim}] and actions [B, {self.act_dim}], "
                              f"got {list(obs.shape)} and {list(actions.shape)}")
         last, dt = len(self.weights) - 1, self.hidden_dtype
-        x = torch.cat([obs, actions], -1).to(dt).expand(self.num_critics, *obs.shape[:-1], -1)  # cast once
+        x = torch.cat([obs, actions], -1).to(dt).expand(2, *obs.shape[:-1], -1)  # cast once
         for l, (w, b) in enumerate(zip(self.weights, self.biases)):
-            if l < last:  # [K, B, out] = b + x @ w, all critics in one call
+            if l < last:  # [2, B, out] = b + x @ w, both critics in one call
                 x = self.act(torch.baddbmm(b.to(dt), x, w.to(dt)))
             else:
                 x = torch.baddbmm(b, x.to(b.dtype), w)

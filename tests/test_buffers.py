@@ -7,9 +7,6 @@ ended (gymnasium 1.x NEXT_STEP autoreset).
 """
 
 import json
-import subprocess
-import sys
-import textwrap
 
 import gymnasium as gym
 import numpy as np
@@ -139,13 +136,21 @@ def test_capacity_rounds_to_num_envs_and_rejects_bad_input():
         buf.sample(4, None)
 
 
-def test_resume_gives_identical_samples_and_continues_identically(tmp_path):
+def restored(a: ReplayBuffer) -> ReplayBuffer:
+    """A fresh buffer given ``a``'s arrays and state as the runner's checkpoint restores them
+    (:mod:`acbook.experiments.checkpoint`): the arrays read back in place, then the small state."""
+    b = cartpole_buffer(a.capacity)
+    for name, t in b.arrays().items():
+        t.copy_(a.arrays()[name])
+    b.load_state_dict(json.loads(json.dumps(a.state_dict())))  # plain values only
+    return b
+
+
+def test_resume_gives_identical_samples_and_continues_identically():
     a = cartpole_buffer(60 * len(TIME_LIMITS))
     run(a, 150, seed=5)
-    a.save(tmp_path / "buf")
-    b = cartpole_buffer(60 * len(TIME_LIMITS))
-    b.load(tmp_path / "buf")
-    assert b.state_dict() == a.state_dict()
+    b = restored(a)
+    assert b.state_dict() == a.state_dict() and len(b) == len(a)
     ga, gb = torch.Generator().manual_seed(6), torch.Generator()
     gb.set_state(ga.get_state())
     for _ in range(3):
@@ -161,65 +166,12 @@ def test_resume_gives_identical_samples_and_continues_identically(tmp_path):
         assert torch.equal(t, b.arrays()[name]), name
 
 
-def test_load_names_the_bad_file(tmp_path):
+def test_load_state_dict_refuses_another_layout_and_changes_nothing():
     a = cartpole_buffer(40)
     run(a, 5)
-    a.save(tmp_path)
     wrong = ReplayBuffer(40, 4, (5,), (), act_dtype=torch.int64)
-    with pytest.raises(ValueError, match="obs_shape"):
-        wrong.load(tmp_path)
-    state = json.loads((tmp_path / "state.json").read_text())
-    np.save(tmp_path / "rewards.npy", np.zeros(3, np.float32))
-    b = cartpole_buffer(40)
-    with pytest.raises(ValueError, match=r"rewards\.npy holds float32 \[3\]"):
-        b.load(tmp_path)
-    assert state["steps"] == 5
-    assert not list(tmp_path.glob("*.tmp"))
-    assert b.state_dict()["steps"] == 0  # nothing was changed by the refused load
-
-
-def test_a_save_cut_short_is_refused(tmp_path):
-    a = cartpole_buffer(40)
-    run(a, 5)
-    a.save(tmp_path)
-    (tmp_path / "state.json").unlink()  # what an interrupted save leaves: arrays but no state
-    with pytest.raises(ValueError, match="missing or incomplete"):
-        cartpole_buffer(40).load(tmp_path)
-
-
-_MEMORY_CHILD = textwrap.dedent("""
-    import resource, sys, torch
-    from acbook.buffers import ReplayBuffer
-    torch.set_num_threads(1)
-    mode, path, slots = sys.argv[1], sys.argv[2], int(sys.argv[3])
-    def rss():  # current resident set, bytes
-        return int(open("/proc/self/statm").read().split()[1]) * resource.getpagesize()
-    base = rss()
-    buf = ReplayBuffer(slots * 8, 8, (348,), (17,))
-    if mode == "save":
-        for name, t in buf.arrays().items():
-            t.fill_(1)  # touch every page: the buffer is resident
-        before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-        buf.save(path)
-        after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-        print(base, before, after, sum(t.numel() * t.element_size() for t in buf.arrays().values()))
-    else:
-        buf.load(path)
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-        assert all(bool((t[i:i + 1000] == 1).all()) for t in buf.arrays().values() for i in range(0, slots, 1000))
-        print(base, peak, rss(), sum(t.numel() * t.element_size() for t in buf.arrays().values()))
-""")
-
-
-def test_save_and_load_hold_about_one_copy_in_memory(tmp_path):
-    slots = 40_000  # 8 envs x 40k slots x 348 floats: ~470 MB
-    def child(mode):
-        out = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, mode, str(tmp_path), str(slots)],
-                             capture_output=True, text=True, check=True)
-        return [int(x) for x in out.stdout.split()]
-    base, before, after, size = child("save")
-    assert size > 400e6
-    assert after - before < 0.1 * size  # saving adds no copy to the peak
-    base, peak, now, size = child("load")
-    assert peak - base < 1.15 * size  # one copy (plus a staging chunk), not two
-    assert now - base > 0.9 * size  # and the data really is resident
+    with pytest.raises(ValueError, match=r"obs_shape is \[4\] in the checkpoint but \[5\] in this buffer"):
+        wrong.load_state_dict(a.state_dict())
+    with pytest.raises(ValueError, match="pos must be in"):
+        wrong.load_state_dict({**wrong.state_dict(), "pos": 99})
+    assert wrong.state_dict()["steps"] == 0

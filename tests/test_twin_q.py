@@ -10,9 +10,9 @@ from acbook.nets import TwinQ, mlp, polyak_update
 
 
 def separate_critics(twin: TwinQ) -> list[nn.Sequential]:
-    """K ordinary Linear-ReLU stacks holding the twin's weights, one per critic."""
+    """Two ordinary Linear-ReLU stacks holding the twin's weights, one per critic."""
     critics = []
-    for k in range(twin.num_critics):
+    for k in range(2):
         dims = [w.shape[1] for w in twin.weights]
         net = mlp(dims[0], dims[1:], 1, activation="relu", init="default")
         linears = [m for m in net if isinstance(m, nn.Linear)]
@@ -24,13 +24,13 @@ def separate_critics(twin: TwinQ) -> list[nn.Sequential]:
     return critics
 
 
-@pytest.mark.parametrize("hidden, K", [((256, 256), 2), ((32,), 3), ((), 2)])
-def test_batched_critics_equal_separate_mlps(hidden, K):
+@pytest.mark.parametrize("hidden", [(256, 256), (32,), ()])
+def test_batched_critics_equal_separate_mlps(hidden):
     torch.manual_seed(0)
-    twin = TwinQ(11, 3, hidden, num_critics=K)
+    twin = TwinQ(11, 3, hidden)
     obs, act = torch.randn(64, 11), torch.randn(64, 3)
     q = twin(obs, act)
-    assert q.shape == (K, 64)
+    assert q.shape == (2, 64)
     for k, net in enumerate(separate_critics(twin)):
         assert torch.allclose(q[k], net(torch.cat([obs, act], -1)).squeeze(-1), atol=1e-5)
     assert not torch.allclose(q[0], q[1])  # independently initialized
