@@ -21,7 +21,7 @@ def _err(msg: str) -> int:
 
 
 def _seed(text: str) -> int:
-    from acbook.experiments.fields import SEED_MAX
+    from acbook.configs import SEED_MAX
 
     try:
         v = int(text)

@@ -96,7 +96,8 @@ class ActorCriticNet(nn.Module):
     @classmethod
     def from_spec(cls, observation_space: gym.Space, action_space: gym.Space, network,
                   hidden_dtype: torch.dtype = torch.float32) -> "ActorCriticNet":
-        """The network a spec's ``network`` section describes (hidden, activation, shared, init, log_std_init)."""
+        """The network an :class:`acbook.configs.NetworkConfig` (a spec's ``network`` section)
+        describes: hidden, activation, shared, init, log_std_init."""
         return cls(observation_space, action_space, hidden=network.hidden, activation=network.activation,
                    shared=network.shared, init=network.init, log_std_init=network.log_std_init,
                    hidden_dtype=hidden_dtype)

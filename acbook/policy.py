@@ -83,7 +83,7 @@ def save(path: str | Path, learner) -> None:
     """Write ``learner``'s policy (its ``policy_state()``, the env section, the normalizer) to ``path``."""
     norm = _envs.find_wrapper(learner.loop.env, gym.wrappers.vector.NormalizeObservation)
     state = learner.policy_state()
-    env = {k: v for k, v in learner.spec.env.model_dump().items()}
+    env = learner.env_config.model_dump()
     obs_rms = None if norm is None else {"mean": torch.as_tensor(norm.obs_rms.mean),
                                          "var": torch.as_tensor(norm.obs_rms.var),
                                          "count": float(norm.obs_rms.count)}

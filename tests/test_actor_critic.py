@@ -62,7 +62,7 @@ def batch_targets(learner):
     b = learner.collect()
     with torch.no_grad():
         values = learner.net.value(b.obs)
-    targets, adv, returns = targets_and_advantages(b, values, learner.spec.algo)
+    targets, adv, returns = targets_and_advantages(b, values, learner.config)
     return b, targets, adv, returns
 
 
@@ -190,7 +190,7 @@ def test_nstep_at_least_the_rollout_reuses_the_returns():
     lrn = ActorCritic(make_spec(algo={"nstep": 8}), 0)  # rollout_steps 8
     b = lrn.collect()
     values = torch.randn(9, 4)
-    targets, _, returns = targets_and_advantages(b, values, lrn.spec.algo)
+    targets, _, returns = targets_and_advantages(b, values, lrn.config)
     assert targets is returns
 
 

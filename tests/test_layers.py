@@ -10,7 +10,7 @@ PKG = Path(__file__).resolve().parents[1] / "acbook"
 MAX_LINES = 120
 
 # Layer of each module (higher layers may import lower ones and their own, never higher ones).
-NETWORKS = {"nets", "envs", "buffers", "fitting"}  # fitting: critics fitted to targets (ch. 4-5)
+NETWORKS = {"nets", "envs", "buffers", "fitting", "configs"}  # fitting: critics fitted to targets (ch. 4-5)
 EXPERIMENT_TOOLS = {"render"}  # acbook.render: a finished run's pictures, beside experiments/
 # used by the chapters, above everything
 BOOK_HELPERS = {"check", "display", "exercises", "exercises_ppo", "plots", "profiles"}

@@ -30,7 +30,7 @@ def test_the_file_acts_as_the_learner(tmp_path, cls, spec_name, updates):
         obs = torch.randn(7, lrn.loop.obs.shape[-1])
         want = lrn.policy(obs).mode()
         assert torch.equal(torch.as_tensor(p.act(obs.numpy())), want)
-        norm = lrn.loop.env if lrn.spec.env.normalize_obs else None
+        norm = lrn.loop.env if lrn.env_config.normalize_obs else None
         assert (p.obs_rms is None) == (norm is None)
     finally:
         lrn.close()

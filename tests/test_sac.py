@@ -154,4 +154,4 @@ def test_bfloat16_hidden_matmuls_learn_reproducibly_with_float32_parameters():
 
 
 def test_twin_defaults_to_true():
-    assert make().spec.algo.twin is True
+    assert make().config.twin is True

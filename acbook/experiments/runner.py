@@ -28,7 +28,7 @@ from typing import Any
 
 from acbook import policy
 from acbook.experiments import checkpoint, handoff, integrity, signals, warm
-from acbook.experiments.algos import ALGORITHMS, learner_class
+from acbook.experiments.algos import ALGORITHMS, class_path, learner_class
 from acbook.experiments.artifacts import (CsvLog, DamagedFile, atomic_write_text, clean_temp_files, device_info,
                                           now, provenance, read_json, write_json)
 from acbook.experiments.spec import Spec
@@ -61,7 +61,7 @@ def run_dir_for(spec: Spec, profile: str, variant: str, seed: int, results: str 
 def learner_id(spec: Spec, learner: str | None = None) -> str:
     """The learner part of a run's identity: `algo.name` for the registry's class, else "module:Class"."""
     name = spec.algo.name
-    if learner is None or (name in ALGORITHMS and learner == ALGORITHMS[name].learner):
+    if learner is None or (name in ALGORITHMS and learner == class_path(ALGORITHMS[name].learner)):
         return name
     return learner
 

@@ -8,6 +8,11 @@ Every problem is reported at once, each with its dotted path. See specs/README.m
 Numbers: YAML 1.1 (PyYAML) reads `1e5` and `3e-4` as *strings*. Numeric fields accept such
 numeric strings and convert them, so `total_steps: 1e5` means 100000; the resolved spec.yaml
 written next to the results always holds plain numbers.
+
+A `Spec` composes the configs that sit beside the code that reads them: `env` is an
+`acbook.configs.EnvConfig`, `network` a `NetworkConfig`, `algo` the learner's own config
+(`acbook.learners.configs`: `A2CConfig`, `PPOConfig`, `SACConfig`, picked by `algo.name`);
+`train`, `eval` and `seeds` belong to the experiment and are defined here.
 """
 
 from __future__ import annotations
@@ -31,9 +36,9 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from acbook.experiments.algos import ALGORITHMS, ALGOS, AlgoSpec
-from acbook.experiments.fields import (_NUMERIC_STR, NAME_MAX, RESERVED_NAMES, Bool, Float, PosFloat, PosInt, Seed,
-                                      _Section)
+from acbook.configs import (_NUMERIC_STR, NAME_MAX, RESERVED_NAMES, Bool, Config, EnvConfig, NetworkConfig, PosInt,
+                            Seed)
+from acbook.experiments.algos import ALGOS, AlgoSpec
 
 REQUIRED_PROFILES = ("smoke", "short", "full")
 # Keys added after results existed, with the value that reproduces the runs made before them.
@@ -64,58 +69,12 @@ class SpecError(Exception):
         return "\n".join(lines)
 
 
-class EnvSpec(_Section):
-    id: str                                  # a gymnasium id, e.g. CartPole-v1
-    num_envs: PosInt = 8                     # parallel environments
-    vectorization: Literal["sync", "async"] = "sync"
-    normalize_obs: Bool = False              # gymnasium NormalizeObservation
-    normalize_reward: Bool = False           # gymnasium NormalizeReward
-    clip_obs: PosFloat | None = None         # normalized observations clipped to ±clip_obs
-    clip_reward: PosFloat | None = None      # normalized rewards clipped to ±clip_reward
-    max_episode_steps: PosInt | None = None  # TimeLimit override (None keeps the env's own)
-    backend: Literal["gymnasium", "envpool"] = "gymnasium"  # envpool: C++ threads (acbook[fast])
-    threads: PosInt = 2                      # EnvPool worker threads (backend envpool only)
-
-    @field_validator("id")
-    @classmethod
-    def _known_env(cls, v: str) -> str:
-        import gymnasium
-
-        if v not in gymnasium.registry:
-            close = difflib.get_close_matches(v, list(gymnasium.registry), n=1, cutoff=0.6)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise PydanticCustomError("acbook", "unknown environment id {v}{hint}",
-                                      {"v": repr(v), "hint": hint})
-        return v
-
-    @field_validator("backend")
-    @classmethod
-    def _envpool_knows_id(cls, v: str, info) -> str:
-        from acbook.envs import envpool_ids
-
-        env_id = info.data.get("id")
-        ids = envpool_ids() if v == "envpool" else []
-        if v == "envpool" and env_id is not None and env_id not in ids:
-            why = ("envpool is not installed (pip install 'acbook[fast]')" if not ids
-                   else f"EnvPool has no env {env_id!r}")
-            raise PydanticCustomError("acbook", "backend 'envpool': {why}", {"why": why})
-        return v
-
-
-class NetworkSpec(_Section):
-    hidden: Annotated[list[PosInt], Field(min_length=1)] = [64, 64]
-    activation: Literal["tanh", "relu"] = "tanh"
-    shared: Bool = False                     # one backbone, two heads
-    init: Literal["orthogonal", "default"] = "orthogonal"
-    log_std_init: Float = 0.0                # continuous actions only
-
-
 _IdStr = Annotated[str, Field(pattern=r"^[a-z0-9-]+$", max_length=NAME_MAX)]
 _NAME = r"^[a-z0-9][a-z0-9_-]*$"            # a profile or variant name: one folder of the results tree
 _Name = Annotated[str, Field(pattern=_NAME, max_length=NAME_MAX)]
 
 
-class WarmStartSpec(_Section):
+class WarmStartSpec(Config):
     """Start from the final checkpoint of another run with the same seed (chapter 10's critic
     lag): ``keep`` names the parts copied; everything else starts fresh. The three names are
     folder names (no '/' or '..'): the source is results/<spec>/<profile>/<variant>/seed=<k>."""
@@ -126,7 +85,7 @@ class WarmStartSpec(_Section):
     keep: list[Literal["critic", "normalization"]] = ["critic", "normalization"]
 
 
-class TrainSpec(_Section):
+class TrainSpec(Config):
     total_steps: PosInt                      # env steps, all envs together
     checkpoint_every: PosInt = 50            # updates
     log_every: PosInt = 10                   # updates (one updates.csv row each)
@@ -135,7 +94,7 @@ class TrainSpec(_Section):
     warm_start: WarmStartSpec | None = None  # parts of another run's final state (None: all fresh)
 
 
-class EvalSpec(_Section):
+class EvalSpec(Config):
     every_steps: PosInt = 10_000             # env steps between evaluations
     episodes: PosInt = 5
     deterministic: Bool = True
@@ -144,14 +103,14 @@ class EvalSpec(_Section):
 _ID = Annotated[str, Field(pattern=r"^[a-z0-9-]+$", max_length=NAME_MAX)]
 
 
-class Spec(_Section):
-    """One fully resolved experiment: what `ActorCritic(spec, seed)` receives."""
+class Spec(Config):
+    """One fully resolved experiment: what a learner receives as ``Learner(spec, seed)``."""
 
     id: _ID                                  # results go to results/<id>/
     description: str = ""
-    env: EnvSpec
+    env: EnvConfig
     algo: AlgoSpec
-    network: NetworkSpec = NetworkSpec()
+    network: NetworkConfig = NetworkConfig()
     train: TrainSpec
     eval: EvalSpec = EvalSpec()
     seeds: Annotated[list[Seed], Field(min_length=1)]
@@ -520,8 +479,8 @@ def resolve(spec_file: SpecFile, profile: str = "smoke", variant: str = BASELINE
     except ValidationError as e:
         spec, found = None, _translate(e, Spec, data)
     if spec is not None:  # checks across sections (a PPO minibatch against env.num_envs, say)
-        checks = ALGORITHMS[spec.algo.name].checks
-        found = (checks(spec) if checks else []) + _warm_start_checks(spec, spec_file, profile, variant)
+        found = (spec.algo.problems(spec.env, spec.train.total_steps)
+                 + _warm_start_checks(spec, spec_file, profile, variant))
     for path, msg in found:
         hits = [k for k in owner if path == k or path.startswith(k + ".")]
         if hits:

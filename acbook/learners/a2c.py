@@ -38,6 +38,7 @@ import torch
 
 from acbook.learners import diagnostics as probe
 from acbook.learners.base import LearnerBase
+from acbook.learners.configs import A2CConfig
 from acbook.learners.optim import clipped_step
 from acbook.learners.rng import seeded
 from acbook.learners.rollout import Rollout
@@ -45,10 +46,10 @@ from acbook.losses import explained_variance, masked_mean, policy_gradient_loss,
 from acbook.nets import ActorCriticNet
 from acbook.returns import gae, nstep_targets, td_errors
 
-__all__ = ["ActorCritic", "targets_and_advantages"]
+__all__ = ["A2CConfig", "ActorCritic", "targets_and_advantages"]
 
 
-def targets_and_advantages(b: Rollout, values: torch.Tensor, algo):
+def targets_and_advantages(b: Rollout, values: torch.Tensor, algo: A2CConfig):
     """(critic targets, advantages, reward-to-go), each [T, N], from the collecting critic's
     ``values`` [T+1, N]: n-step targets (``algo.nstep``), and TD(0) or GAE(λ) advantages, or the
     rollout's reward-to-go itself without a baseline. See chapters 5, 6 and 8."""
@@ -68,34 +69,36 @@ def targets_and_advantages(b: Rollout, values: torch.Tensor, algo):
 class ActorCritic(LearnerBase):
     """Chapter 8's actor-critic learner (the runner's contract: :class:`acbook.learners.base.Learner`).
 
-    :meth:`update` returns the metrics listed in the module docstring."""
+    ``ActorCritic(A2CConfig(...), seed, env="CartPole-v1")``, or ``ActorCritic(spec, seed)``: see
+    :class:`acbook.learners.base.LearnerBase`. :meth:`update` returns the metrics listed in the
+    module docstring."""
 
-    def __init__(self, spec, seed: int):
-        super().__init__(spec, seed, "actor_critic")
-        if spec.algo.advantage not in ("td", "gae"):
-            raise ValueError(f"algo.advantage: expected 'td' or 'gae', got {spec.algo.advantage!r}")
-        env = self.loop.env
+    Config = A2CConfig
+
+    def __init__(self, config: A2CConfig, seed: int, **setup):
+        super().__init__(config, seed, **setup)
+        env, a = self.loop.env, self.config
         self.net = seeded(self.seed, lambda: ActorCriticNet.from_spec(
-            env.single_observation_space, env.single_action_space, spec.network)).to(self.device)
+            env.single_observation_space, env.single_action_space, self.network_config)).to(self.device)
         self.policy = self.net.dist
-        self.actor_opt = torch.optim.Adam(self.net.actor_parameters().values(), lr=spec.algo.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.net.critic_parameters().values(), lr=spec.algo.critic_lr)
+        self.actor_opt = torch.optim.Adam(self.net.actor_parameters().values(), lr=a.actor_lr)
+        self.critic_opt = torch.optim.Adam(self.net.critic_parameters().values(), lr=a.critic_lr)
 
     # ------------------------------------------------------------ the update
 
     def collect(self) -> Rollout:
-        """``algo.rollout_steps`` steps of every env with the current π_θ."""
+        """``rollout_steps`` steps of every env with the current π_θ."""
         with torch.no_grad():
             first = self.net.dist(self.loop.obs)
         out = first.logits if self.net.discrete else torch.cat([first.mean, first.log_std], -1)
         if not torch.isfinite(out).all():
             raise FloatingPointError(f"update {self.updates + 1}: the policy's output is not finite "
                                      "(the last actor step made the parameters inf/nan)")
-        return self.loop.collect(self.net.dist, self.spec.algo.rollout_steps, self.generator)
+        return self.loop.collect(self.net.dist, self.config.rollout_steps, self.generator)
 
     def fit_critic(self, b: Rollout, targets: torch.Tensor) -> dict[str, float]:
-        """``algo.critic_updates`` Adam steps on the critic's masked squared error."""
-        a, out = self.spec.algo, {}
+        """``critic_updates`` Adam steps on the critic's masked squared error."""
+        a, out = self.config, {}
         for k in range(a.critic_updates):
             loss = value_loss(self.net.value(b.states), targets, b.mask)
             norm = clipped_step(self.critic_opt, self.net.critic_parameters().values(), loss,
@@ -106,7 +109,7 @@ class ActorCritic(LearnerBase):
 
     def actor_step(self, b: Rollout, adv: torch.Tensor) -> dict[str, float]:
         """One Adam step on −mean(log π(a|s) · Â) − entropy_coef · H."""
-        a = self.spec.algo
+        a = self.config
         dist = self.net.dist(b.states)
         entropy = masked_mean(dist.entropy(), b.mask)
         pg_loss = policy_gradient_loss(dist.log_prob(b.actions), adv, b.mask)
@@ -118,15 +121,14 @@ class ActorCritic(LearnerBase):
 
     def update(self) -> dict[str, float]:
         """One rollout, then one actor-critic update (chapter 8's loop), measured for the lab."""
-        b = self.collect()
+        a, b = self.config, self.collect()
         with torch.no_grad():
             values = self.net.value(b.obs)  # [T+1, N], from the critic that collected the batch
             before = self.net.dist(b.states)
-        targets, adv, returns = targets_and_advantages(b, values, self.spec.algo)
-        lab = probe.before_critic(self.net, b, targets, adv, self.spec.algo.entropy_coef)
+        targets, adv, returns = targets_and_advantages(b, values, a)
+        lab = probe.before_critic(self.net, b, targets, adv, a.entropy_coef)
         metrics = self.fit_critic(b, targets)
-        lab |= probe.after_critic(self.net, b, before, adv,
-                                  spread=self.updates % self.spec.algo.diagnostics_every == 0)
+        lab |= probe.after_critic(self.net, b, before, adv, spread=self.updates % a.diagnostics_every == 0)
         metrics |= self.actor_step(b, adv)
         self.updates += 1
         v, valid_adv = values[:-1], adv[b.mask]
@@ -141,7 +143,7 @@ class ActorCritic(LearnerBase):
         """The trained policy alone, for a policy file (:mod:`acbook.policy`, chapter 11)."""
         from acbook.policy import policy_state
 
-        return policy_state(self.net, self.spec.network)
+        return policy_state(self.net, self.network_config)
 
     def state_dict(self) -> dict:
         return {**super().state_dict(), "net": self.net.state_dict(),

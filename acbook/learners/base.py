@@ -1,14 +1,23 @@
 """The learner contract the runner calls, and the small helpers every learner shares. See chapter 8.
 
-A learner is built as ``Learner(spec, seed)`` from a resolved spec and trains in place: the
-runner calls :meth:`Learner.update` until ``env_steps`` reaches the budget, collects finished
-episodes with :meth:`pop_episodes`, evaluates, and checkpoints. Its checkpoint has two parts:
+A learner is built from its config and an environment, or from a resolved experiment spec::
+
+    learner = PPO(PPOConfig(rollout_steps=128), seed=0, env="CartPole-v1")   # a library object
+    learner.learn(50_000)
+    learner = PPO(spec, seed)                                                # what the runner does
+
+and trains in place: the runner calls :meth:`Learner.update` until ``env_steps`` reaches the
+budget, collects finished episodes with :meth:`pop_episodes`, evaluates, and checkpoints
+(:meth:`LearnerBase.learn` is the same loop without the logs). Its checkpoint has two parts:
 
 - ``state_dict()``: small state (parameters, optimizer moments, counters, RNG states), built
   from references without copying; the runner serializes it at once;
 - ``arrays()`` (optional): large preallocated tensors such as a replay buffer's storage. The runner
   writes each to its own file and, on resume, reads each back *into* the fresh learner's
   tensors before ``load_state_dict``, so no second copy is ever held in memory.
+
+Settings are checked once, when the configs are built (and the learner checks the ones that
+depend on the env).
 """
 
 from __future__ import annotations
@@ -16,6 +25,8 @@ from __future__ import annotations
 from typing import Protocol, runtime_checkable
 
 import torch
+
+from acbook.configs import Config, EnvConfig, NetworkConfig
 
 __all__ = ["Learner", "LearnerBase", "resolve_device"]
 
@@ -58,22 +69,64 @@ def resolve_device(name: str) -> torch.device:
 
 
 class LearnerBase:
-    """What acbook's learners share: the env loop, the evaluator, the device, the learner's own
-    generator, and their part of the checkpoint. A learner sets ``self.policy`` (s -> π(·|s)) and
-    adds its networks and optimizers to :meth:`state_dict` / :meth:`load_state_dict`."""
+    """What acbook's learners share: how one is built, the env loop, the evaluator, the device, the
+    learner's own generator, and their part of the checkpoint. A learner sets ``self.policy``
+    (s -> π(·|s)) and adds its networks and optimizers to :meth:`state_dict` / :meth:`load_state_dict`.
 
-    def __init__(self, spec, seed: int, name: str):
+    Built as ``Learner(config, seed, env=..., network=..., device=..., total_steps=...)``, or as
+    ``Learner(spec, seed)`` from a resolved spec, which gives all of them (``spec.algo``,
+    ``spec.env``, ``spec.network``, ``spec.train.device``, ``spec.train.total_steps``) and is kept
+    as ``self.spec`` (None otherwise). ``env``: an :class:`acbook.configs.EnvConfig` or just a
+    gymnasium id; ``network``: an :class:`acbook.configs.NetworkConfig` (default: its defaults);
+    ``total_steps``: the planned budget, which a learning-rate schedule decays over (default: the
+    first :meth:`learn`'s).
+    """
+
+    Config: type[Config]            # the learner's own config class (PPOConfig, ...)
+
+    def __init__(self, config, seed: int, *, env: EnvConfig | str | None = None,
+                 network: NetworkConfig | None = None, device: str = "cpu", total_steps: int | None = None):
         from acbook.learners.evaluation import Evaluator
         from acbook.learners.rng import generator
         from acbook.learners.rollout import EnvLoop
 
-        if getattr(spec.algo, "name", None) != name:
-            raise ValueError(f"algo.name: {type(self).__name__} runs {name!r}, got {getattr(spec.algo, 'name', None)!r}")
-        self.spec, self.seed, self.updates = spec, int(seed), 0
-        self.device = resolve_device(spec.train.device)
-        self.loop = EnvLoop(spec.env, self.seed, gamma=spec.algo.gamma, device=self.device)
-        self.evaluator = Evaluator(spec.env, self.seed)
+        self.spec = config if hasattr(config, "algo") else None   # an acbook.experiments.spec.Spec
+        if self.spec is not None:
+            if env is not None or network is not None:
+                raise TypeError(f"{type(self).__name__}: a spec holds env and network; pass either a spec "
+                                "or a config with env=...")
+            config, env, network = self.spec.algo, self.spec.env, self.spec.network
+            device, total_steps = self.spec.train.device, self.spec.train.total_steps
+        elif env is None:
+            raise TypeError(f"{type(self).__name__}: pass env= (a gymnasium id or an EnvConfig) with a config")
+        name = self.Config.model_fields["name"].default
+        if not isinstance(config, self.Config):
+            raise ValueError(f"algo.name: {type(self).__name__} runs {name!r}, got {getattr(config, 'name', config)!r}")
+        env = EnvConfig(id=env) if isinstance(env, str) else env
+        if self.spec is None:   # a spec's settings were checked together when it was resolved
+            problems = config.problems(env, total_steps)
+            if problems:
+                raise ValueError("; ".join(f"{key}: {msg}" for key, msg in problems))
+        self.config, self.env_config = config, env
+        self.network_config = NetworkConfig() if network is None else network
+        self.total_steps = None if total_steps is None else int(total_steps)
+        self.seed, self.updates = int(seed), 0
+        self.device = resolve_device(device)
+        self.loop = EnvLoop(env, self.seed, gamma=config.gamma, device=self.device)
+        self.evaluator = Evaluator(env, self.seed)
         self.generator = generator(self.seed, self.device)  # actions, minibatches, noise
+
+    def learn(self, total_steps: int) -> "LearnerBase":
+        """Train until ``env_steps`` reaches ``total_steps``: :meth:`update` in a plain loop.
+
+        No logs, evaluations or checkpoints (the runner's job, ``acbook run``); the training
+        episodes wait in :meth:`pop_episodes`. Without a budget given at construction,
+        ``total_steps`` becomes it. Returns the learner."""
+        if self.total_steps is None:
+            self.total_steps = int(total_steps)
+        while self.env_steps < total_steps:
+            self.update()
+        return self
 
     @property
     def env_steps(self) -> int:

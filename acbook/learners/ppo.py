@@ -11,7 +11,7 @@ One :meth:`PPO.update` is one pass of the chapter's loop:
    ent_coef · entropy``, advantages normalized per minibatch when ``norm_adv``; the epochs stop
    early once the approximate KL to the collecting policy exceeds ``target_kl``.
 
-The learning rate decays linearly to 0 over the run with ``lr_schedule: linear``. Continuous
+The learning rate decays linearly to 0 over the run's budget with ``lr_schedule: linear``. Continuous
 actions are stored unclipped and clipped only for the env (:class:`acbook.learners.rollout.EnvLoop`).
 
 Metrics of ``update``: ``policy_loss``, ``value_loss``, ``entropy``, ``approx_kl``,
@@ -36,6 +36,7 @@ import torch
 
 from acbook import envs as _envs
 from acbook.learners.base import LearnerBase
+from acbook.learners.configs import PPOConfig
 from acbook.learners.optim import clipped_step
 from acbook.learners.rng import seeded
 from acbook.learners.rollout import Rollout
@@ -43,7 +44,7 @@ from acbook.losses import approx_kl, clip_fraction, explained_variance, ppo_clip
 from acbook.nets import ActorCriticNet
 from acbook.returns import gae
 
-__all__ = ["PPO", "advantage_stats", "epoch_stats", "normalized"]
+__all__ = ["PPO", "PPOConfig", "advantage_stats", "epoch_stats", "normalized"]
 
 
 def normalized(adv: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -80,30 +81,41 @@ def epoch_stats(net, f: "_Flat", clip_eps: float, epoch: int) -> dict:
 
 
 class PPO(LearnerBase):
-    """Chapter 9's PPO learner (the runner's contract: :class:`acbook.learners.base.Learner`)."""
+    """Chapter 9's PPO learner (the runner's contract: :class:`acbook.learners.base.Learner`).
 
-    def __init__(self, spec, seed: int):
-        super().__init__(spec, seed, "ppo")
-        env = self.loop.env
+    ``PPO(PPOConfig(...), seed, env="CartPole-v1")``, or ``PPO(spec, seed)``: see
+    :class:`acbook.learners.base.LearnerBase` for the other arguments."""
+
+    Config = PPOConfig
+
+    def __init__(self, config: PPOConfig, seed: int, **setup):
+        super().__init__(config, seed, **setup)
+        env, a = self.loop.env, self.config
         self.net = seeded(self.seed, lambda: ActorCriticNet.from_spec(
-            env.single_observation_space, env.single_action_space, spec.network,
-            hidden_dtype=getattr(torch, spec.algo.hidden_dtype))).to(self.device)
+            env.single_observation_space, env.single_action_space, self.network_config,
+            hidden_dtype=getattr(torch, a.hidden_dtype))).to(self.device)
         self.policy = functools.partial(self.net.dist, dtype=torch.float32)  # collection and evaluation
-        a = spec.algo
         self.opt = torch.optim.Adam(self.net.parameters(), lr=a.lr, eps=1e-5, foreach=True)
         self.batch = a.rollout_steps * self.loop.num_envs
-        self.total_updates = max(1, math.ceil(spec.train.total_steps / self.batch))
         self.epoch_log: list[dict] | None = None  # a list: record epoch_stats in every update
 
+    @property
+    def total_updates(self) -> int:
+        """The updates the budget ``total_steps`` plans: what ``lr_schedule: linear`` decays over."""
+        if self.total_steps is None:
+            raise ValueError("PPO: lr_schedule 'linear' decays over the run's budget: pass total_steps= "
+                             "or train with learn(total_steps)")
+        return max(1, math.ceil(self.total_steps / self.batch))
+
     def learning_rate(self) -> float:
-        """``algo.lr``, times 1 − (updates done) / (updates planned) with ``lr_schedule: linear``."""
-        a = self.spec.algo
+        """``lr``, times 1 − (updates done) / (updates planned) with ``lr_schedule: linear``."""
+        a = self.config
         frac = 1.0 - self.updates / self.total_updates if a.lr_schedule == "linear" else 1.0
         return a.lr * max(frac, 0.0)
 
     def update(self) -> dict[str, float]:
         """One rollout, then ``epochs`` epochs of clipped-surrogate minibatch steps. See chapter 9."""
-        a = self.spec.algo
+        a = self.config
         lr = self.learning_rate()
         for group in self.opt.param_groups:
             group["lr"] = lr
@@ -132,7 +144,7 @@ class PPO(LearnerBase):
 
     def minibatch_step(self, f: "_Flat") -> dict[str, float]:
         """One Adam step on the clipped surrogate, the (clipped) value loss and the entropy bonus."""
-        a, m = self.spec.algo, f.mask
+        a, m = self.config, f.mask
         dist = self.net.dist(f.states)
         logp = dist.log_prob(f.actions)
         adv = normalized(f.adv, m) if a.norm_adv else f.adv
@@ -148,7 +160,7 @@ class PPO(LearnerBase):
 
     def _log_epoch(self, f: "_Flat", epoch: int) -> None:
         if self.epoch_log is not None:
-            self.epoch_log.append(epoch_stats(self.net, f, self.spec.algo.clip_eps, epoch))
+            self.epoch_log.append(epoch_stats(self.net, f, self.config.clip_eps, epoch))
 
     def warm_start(self, d: dict, keep: list[str]) -> None:
         """From a finished run's state ``d``: its critic's weights and/or its normalization
@@ -165,7 +177,7 @@ class PPO(LearnerBase):
         """The trained policy alone, for a policy file (:mod:`acbook.policy`, chapter 11)."""
         from acbook.policy import policy_state
 
-        return policy_state(self.net, self.spec.network)
+        return policy_state(self.net, self.network_config)
 
     def state_dict(self) -> dict:
         return {**super().state_dict(), "net": self.net.state_dict(), "opt": self.opt.state_dict()}

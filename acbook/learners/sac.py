@@ -27,12 +27,13 @@ import torch
 
 from acbook.buffers import ReplayBuffer
 from acbook.learners.base import LearnerBase
+from acbook.learners.configs import SACConfig
 from acbook.learners.optim import clipped_step
 from acbook.learners.rng import seeded
 from acbook.nets import SquashedGaussianActor, TwinQ, polyak_update
 from acbook.returns import soft_td_target
 
-__all__ = ["SAC"]
+__all__ = ["SAC", "SACConfig"]
 
 
 def adam(params, lr: float) -> torch.optim.Adam:
@@ -79,13 +80,18 @@ class Temperature:
 
 
 class SAC(LearnerBase):
-    """Chapter 10's SAC learner (the runner's contract: :class:`acbook.learners.base.Learner`)."""
+    """Chapter 10's SAC learner (the runner's contract: :class:`acbook.learners.base.Learner`).
 
-    def __init__(self, spec, seed: int):
-        super().__init__(spec, seed, "sac")
-        a, dev = spec.algo, self.device
+    ``SAC(SACConfig(...), seed, env="Pendulum-v1", network=NetworkConfig(hidden=[256, 256],
+    activation="relu"))``, or ``SAC(spec, seed)``: see :class:`acbook.learners.base.LearnerBase`."""
+
+    Config = SACConfig
+
+    def __init__(self, config: SACConfig, seed: int, **setup):
+        super().__init__(config, seed, **setup)
+        a, dev = self.config, self.device
         obs_space, space = self.loop.env.single_observation_space, self.loop.env.single_action_space
-        obs_dim, act_dim, net = int(obs_space.shape[0]), int(space.shape[0]), spec.network
+        obs_dim, act_dim, net = int(obs_space.shape[0]), int(space.shape[0]), self.network_config
         dt = getattr(torch, a.hidden_dtype)  # float32, or bfloat16 hidden matmuls
         self.actor, self.critic = seeded(self.seed, lambda: (
             SquashedGaussianActor(obs_dim, space, net.hidden, activation=net.activation, hidden_dtype=dt),
@@ -103,7 +109,7 @@ class SAC(LearnerBase):
 
     def update(self) -> dict[str, float]:
         """One step of every env, stored in the buffer, then its gradient steps. See chapter 10."""
-        a, obs = self.spec.algo, self.loop.obs
+        a, obs = self.config, self.loop.obs
         if self.env_steps < a.learning_starts:
             u = torch.rand((self.loop.num_envs, self.low.numel()), generator=self.generator, device=self.device)
             actions = self.low + (self.high - self.low) * u
@@ -124,7 +130,7 @@ class SAC(LearnerBase):
 
     def gradient_step(self) -> dict[str, torch.Tensor]:
         """One minibatch: critics, then actor, then temperature, then the targets (metrics as 0-dim tensors)."""
-        a, b = self.spec.algo, self.buffer.sample(self.spec.algo.batch_size, self.generator)
+        a, b = self.config, self.buffer.sample(self.config.batch_size, self.generator)
         alpha = self.temperature.alpha
         with torch.no_grad():
             a_next, logp_next = self.actor(b.next_obs).rsample_and_log_prob(self.generator)
@@ -161,7 +167,7 @@ class SAC(LearnerBase):
         """The trained policy alone, for a policy file (:mod:`acbook.policy`, chapter 11)."""
         from acbook.policy import policy_state
 
-        return policy_state(self.actor, self.spec.network)
+        return policy_state(self.actor, self.network_config)
 
     def state_dict(self) -> dict:
         return {**super().state_dict(), "debt": self._debt, "actor": self.actor.state_dict(),
