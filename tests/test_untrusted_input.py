@@ -133,6 +133,7 @@ def test_an_env_snapshot_cannot_make_an_unregistered_env(tmp_path):
     assert not (tmp_path / "ran").exists()
 
 
+@pytest.mark.slow   # three MuJoCo runs each; make test keeps the safe-loading checks below and a SIGKILL resume
 @pytest.mark.parametrize("spec_id, stop_at", [("ppo-hopper", 256), ("sac-hopper", 150)])
 def test_a_smoke_run_stopped_midway_resumes_exactly_through_the_cli(tmp_path, spec_id, stop_at):
     """Safe loading reads back what the runner writes: MuJoCo env snapshots, normalizers, RNG
@@ -353,15 +354,17 @@ def test_render_and_verify_never_import_the_learner_run_json_names(project, evil
     assert not (project / "ran").exists()
 
 
+# Three processes each: make test keeps a module that does not import and a class that is not a learner.
 @pytest.mark.parametrize("learner, why", [
-    ("foo", "no learner registered for algo 'foo'; known: actor_critic, ppo, sac, or a class as MODULE:CLASS"),
+    pytest.param("foo", "no learner registered for algo 'foo'; known: actor_critic, ppo, sac, or a class as MODULE:CLASS",
+                 marks=pytest.mark.slow),
     ("nosuchmod:X", "nosuchmod:X: cannot import module 'nosuchmod' (ModuleNotFoundError: No module named 'nosuchmod')"),
-    ("os:getcwd", "os:getcwd: is a builtin_function_or_method, not a learner class"),
-    ("os:nothere", "os:nothere: module 'os' has no 'nothere'"),
+    pytest.param("os:getcwd", "os:getcwd: is a builtin_function_or_method, not a learner class", marks=pytest.mark.slow),
+    pytest.param("os:nothere", "os:nothere: module 'os' has no 'nothere'", marks=pytest.mark.slow),
     ("collections:OrderedDict", "collections:OrderedDict: is not a learner: it has no pop_episodes, evaluate, "
                                 "state_dict, load_state_dict, close (the contract of acbook.learners.base.Learner)"),
-    ("fractions:Fraction", "fractions:Fraction: is not a learner: it has no update, pop_episodes, evaluate, state_dict, "
-                           "load_state_dict, close (the contract of acbook.learners.base.Learner)"),
+    pytest.param("fractions:Fraction", "fractions:Fraction: is not a learner: it has no update, pop_episodes, evaluate, "
+                 "state_dict, load_state_dict, close (the contract of acbook.learners.base.Learner)", marks=pytest.mark.slow),
 ])
 def test_a_bad_learner_flag_is_one_line_and_touches_no_run_folder(tmp_path, learner, why):
     write_spec(tmp_path)
