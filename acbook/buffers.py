@@ -60,23 +60,6 @@ class Transitions:
         return self.rewards.shape[0]
 
 
-def _as(buf: "ReplayBuffer", x, name: str, shape: tuple, dtype) -> torch.Tensor:
-    t = torch.as_tensor(x, device=buf.device)
-    if tuple(t.shape) != shape:
-        raise ValueError(f"ReplayBuffer.add: {name} must have shape {_shape(shape)} "
-                         f"([num_envs, ...]), got {_shape(t.shape)}")
-    return t.to(dtype)
-
-
-def _mark_valid(buf: "ReplayBuffer", i: int, j: int) -> None:
-    """Slot ``i`` holds a real transition unless the previous step ended an episode (then it is
-    gymnasium's reset step); slot ``j``, written ahead, is not one yet. Keeps ``buf._count``."""
-    overwritten = int(buf.valid[i].sum() + buf.valid[j].sum())
-    buf.valid[i] = ~buf.prev_done
-    buf.valid[j] = False
-    buf._count += int(buf.valid[i].sum()) - overwritten
-
-
 def _draw_valid(valid: torch.Tensor, batch_size: int, generator: torch.Generator, empty: bool) -> torch.Tensor:
     """``batch_size`` indices drawn uniformly from the True cells of ``valid`` (rejection sampling)."""
     used, picked, have = valid.numel(), [], 0
@@ -96,12 +79,14 @@ class ReplayBuffer:
     ``capacity`` is the number of (slot, environment) cells, rounded down to a multiple of
     ``num_envs``. The learner's loop is ``next_obs, r, term, trunc, _ = envs.step(a);
     buffer.add(obs, a, r, next_obs, term, trunc); obs = next_obs``: ``obs`` of each call must be
-    ``next_obs`` of the previous one (checked). ``sample(batch_size, generator)`` draws uniformly,
-    with replacement, from the valid transitions, using only the caller's ``torch.Generator``.
+    ``next_obs`` of the previous one. ``sample(batch_size, generator)`` draws uniformly, with
+    replacement, from the valid transitions, using only the caller's ``torch.Generator``.
+    ``checked`` (default): ``add`` checks shapes and that ``obs`` continues, ``sample`` its
+    arguments; a learner whose loop guarantees both builds it with ``checked=False``.
     """
 
     def __init__(self, capacity: int, num_envs: int, obs_shape: Sequence[int], act_shape: Sequence[int] = (),
-                 *, act_dtype: torch.dtype = torch.float32, device: str | torch.device = "cpu"):
+                 *, act_dtype: torch.dtype = torch.float32, device: str | torch.device = "cpu", checked: bool = True):
         integer(capacity, "ReplayBuffer: capacity", low=2)
         self.num_envs = integer(num_envs, "ReplayBuffer: num_envs", low=1)
         self.slots = int(capacity) // self.num_envs  # L: time slots in the ring
@@ -110,7 +95,7 @@ class ReplayBuffer:
                              f"for num_envs = {num_envs}; need at least 2 (capacity >= 2 * num_envs)")
         self.capacity = self.slots * self.num_envs
         self.obs_shape, self.act_shape = tuple(int(d) for d in obs_shape), tuple(int(d) for d in act_shape)
-        self.device = torch.device(device)
+        self.device, self.checked = torch.device(device), bool(checked)
         L, N, dev = self.slots, self.num_envs, self.device
         self.obs = torch.zeros((L, N, *self.obs_shape), dtype=torch.float32, device=dev)
         self.actions = torch.zeros((L, N, *self.act_shape), dtype=act_dtype, device=dev)
@@ -122,8 +107,6 @@ class ReplayBuffer:
         self.prev_done = torch.zeros(N, dtype=torch.bool, device=dev)  # did the last step end an episode?
         self._count = 0  # valid cells, kept up to date by add (len() without a pass over the storage)
 
-    # ------------------------------------------------------------ adding
-
     def add(self, obs, actions, rewards, next_obs, terminated, truncated) -> None:
         """Store one step of every environment (arrays or tensors with a leading ``num_envs`` axis).
 
@@ -131,30 +114,43 @@ class ReplayBuffer:
         out of the samples (see the module docstring).
         """
         N = self.num_envs
-        obs = _as(self, obs, "obs", (N, *self.obs_shape), torch.float32)
-        next_obs = _as(self, next_obs, "next_obs", (N, *self.obs_shape), torch.float32)
-        actions = _as(self, actions, "actions", (N, *self.act_shape), self.actions.dtype)
-        rewards = _as(self, rewards, "rewards", (N,), torch.float32)
-        term = _as(self, terminated, "terminated", (N,), torch.bool)
-        trunc = _as(self, truncated, "truncated", (N,), torch.bool)
+        obs = self._as(obs, "obs", (N, *self.obs_shape), torch.float32)
+        next_obs = self._as(next_obs, "next_obs", (N, *self.obs_shape), torch.float32)
+        actions = self._as(actions, "actions", (N, *self.act_shape), self.actions.dtype)
+        rewards = self._as(rewards, "rewards", (N,), torch.float32)
+        term = self._as(terminated, "terminated", (N,), torch.bool)
+        trunc = self._as(truncated, "truncated", (N,), torch.bool)
         i, j = self.pos, (self.pos + 1) % self.slots
         if self.steps == 0:
             self.obs[i] = obs
-        elif not torch.equal(self.obs[i], obs):
+        elif self.checked and not torch.equal(self.obs[i], obs):
             raise ValueError("ReplayBuffer.add: obs differs from next_obs of the previous add; pass "
                              "obs = next_obs from one step to the next (one buffer per stream of steps)")
         self.actions[i], self.rewards[i] = actions, rewards
         self.terminated[i], self.truncated[i] = term, trunc
         self.obs[j] = next_obs  # write ahead; slot j's old transition has lost its observation
-        _mark_valid(self, i, j)  # slot i by the autoreset mask, slot j invalid
+        self._mark_valid(i, j)  # slot i by the autoreset mask, slot j invalid
         self.prev_done = term | trunc
         self.pos, self.steps = j, self.steps + 1
+
+    def _as(self, x, name: str, shape: tuple, dtype) -> torch.Tensor:
+        t = torch.as_tensor(x, device=self.device)
+        if self.checked and tuple(t.shape) != shape:
+            raise ValueError(f"ReplayBuffer.add: {name} must have shape {_shape(shape)} ([num_envs, ...]), "
+                             f"got {_shape(t.shape)}")
+        return t.to(dtype)
+
+    def _mark_valid(self, i: int, j: int) -> None:
+        """Slot ``i`` holds a real transition unless the previous step ended an episode (then it is
+        gymnasium's reset step); slot ``j``, written ahead, is not one yet. Keeps ``_count``."""
+        overwritten = int(self.valid[i].sum() + self.valid[j].sum())
+        self.valid[i] = ~self.prev_done
+        self.valid[j] = False
+        self._count += int(self.valid[i].sum()) - overwritten
 
     def __len__(self) -> int:
         """The number of valid (sampleable) transitions."""
         return self._count
-
-    # ------------------------------------------------------------ sampling
 
     def sample(self, batch_size: int, generator: torch.Generator) -> Transitions:
         """``batch_size`` transitions drawn uniformly with replacement from the valid ones.
@@ -162,9 +158,10 @@ class ReplayBuffer:
         Cells are drawn uniformly from the slots in use and invalid ones rejected, so the result
         depends only on the buffer's contents and ``generator``'s state.
         """
-        integer(batch_size, "ReplayBuffer.sample: batch_size", low=1)
-        if not isinstance(generator, torch.Generator):
-            raise TypeError("ReplayBuffer.sample: pass the learner's torch.Generator (the buffer has no RNG of its own)")
+        if self.checked:
+            integer(batch_size, "ReplayBuffer.sample: batch_size", low=1)
+            if not isinstance(generator, torch.Generator):
+                raise TypeError("ReplayBuffer.sample: pass the learner's torch.Generator (the buffer has no RNG of its own)")
         used = min(self.steps + 1, self.slots) * self.num_envs  # cells ever written
         idx = _draw_valid(self.valid.reshape(-1)[:used], batch_size, generator, self.steps == 0).to(self.device)
         nxt = (idx + self.num_envs) % (self.slots * self.num_envs)  # same environment, next slot
@@ -176,8 +173,6 @@ class ReplayBuffer:
             next_obs=flat_obs.index_select(0, nxt),
             terminated=self.terminated.reshape(-1).index_select(0, idx),
         )
-
-    # ------------------------------------------------------------ checkpoints
 
     def arrays(self) -> dict[str, torch.Tensor]:
         """The storage tensors by name (the large part of a checkpoint, not copies), which the
@@ -191,17 +186,16 @@ class ReplayBuffer:
                 "pos": self.pos, "steps": self.steps, "prev_done": self.prev_done.tolist()}
 
     def load_state_dict(self, state: dict) -> None:
-        """Restore what :meth:`state_dict` returned; the layout must match this buffer's."""
-        self.pos, self.steps, self.prev_done = _checked(self, state)
+        """Restore what :meth:`state_dict` returned, once :meth:`arrays` were read back in place;
+        the layout must match this buffer's (checked before anything changes)."""
+        self.pos, self.steps, prev = _checked(state, self.state_dict())
+        self.prev_done = torch.tensor(prev, dtype=torch.bool, device=self.device)
         self._count = int(self.valid.sum())  # the storage was read in place before
 
 
-# ---------------------------------------------------------------- checkpoint state
-
-
-def _checked(buf: "ReplayBuffer", state: dict) -> tuple[int, int, torch.Tensor]:
-    """(pos, steps, prev_done) from ``state``, after checking it against this buffer's layout."""
-    mine = buf.state_dict()
+def _checked(state: dict, mine: dict) -> tuple[int, int, list]:
+    """(pos, steps, prev_done) of a buffer's ``state``, after checking it against the layout of the
+    buffer's own state ``mine``."""
     for key in ("slots", "num_envs", "obs_shape", "act_shape", "act_dtype"):
         if key not in state:
             raise ValueError(f"ReplayBuffer.load_state_dict: missing key {key!r}")
@@ -209,9 +203,9 @@ def _checked(buf: "ReplayBuffer", state: dict) -> tuple[int, int, torch.Tensor]:
             raise ValueError(f"ReplayBuffer.load_state_dict: {key} is {state[key]!r} in the checkpoint "
                              f"but {mine[key]!r} in this buffer")
     pos, steps, prev = state.get("pos"), state.get("steps"), state.get("prev_done")
-    if not (isinstance(pos, int) and 0 <= pos < buf.slots and isinstance(steps, int) and steps >= 0):
-        raise ValueError(f"ReplayBuffer.load_state_dict: pos must be in [0, {buf.slots}) and steps >= 0, "
+    if not (isinstance(pos, int) and 0 <= pos < mine["slots"] and isinstance(steps, int) and steps >= 0):
+        raise ValueError(f"ReplayBuffer.load_state_dict: pos must be in [0, {mine['slots']}) and steps >= 0, "
                          f"got pos={pos!r}, steps={steps!r}")
-    if not (isinstance(prev, list) and len(prev) == buf.num_envs):
-        raise ValueError(f"ReplayBuffer.load_state_dict: prev_done must be a list of {buf.num_envs} flags")
-    return pos, steps, torch.tensor(prev, dtype=torch.bool, device=buf.device)
+    if not (isinstance(prev, list) and len(prev) == mine["num_envs"]):
+        raise ValueError(f"ReplayBuffer.load_state_dict: prev_done must be a list of {mine['num_envs']} flags")
+    return pos, steps, prev

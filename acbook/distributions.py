@@ -81,6 +81,14 @@ def log1m_tanh_sq(u: torch.Tensor) -> torch.Tensor:
     return 2.0 * (_LOG_2 - u - torch.nn.functional.softplus(-2.0 * u))
 
 
+def _check_bounds(low: torch.Tensor, high: torch.Tensor, act_dim: int) -> None:
+    if low.dim() > 1 or high.dim() > 1 or low.numel() not in (1, act_dim) or high.numel() not in (1, act_dim):
+        raise ValueError(f"TanhGaussian: low and high must be numbers or [act_dim] = [{act_dim}], "
+                         f"got shapes {list(low.shape)} and {list(high.shape)}")
+    if not bool(torch.all(high > low)):
+        raise ValueError("TanhGaussian: every bound needs high > low")
+
+
 class TanhGaussian:
     """SAC's actor: u ~ N(mean, diag(exp(log_std))^2), a = center + half_width * tanh(u). See chapter 10.
 
@@ -91,18 +99,16 @@ class TanhGaussian:
         log pi(a|s) = log N(u; mean, std) - sum_i [log(1 - tanh(u_i)^2) + log half_width_i].
 
     Sample with :meth:`rsample_and_log_prob`: it returns the log-probability computed from u, which
-    stays finite where the action saturates at a bound (|u| = 20 and beyond).
+    stays finite where the action saturates at a bound (|u| = 20 and beyond). ``check=False``
+    skips the bounds' checks (shapes, high > low), for a caller that made them once.
     """
 
-    def __init__(self, mean: torch.Tensor, log_std: torch.Tensor, low=-1.0, high=1.0):
+    def __init__(self, mean: torch.Tensor, log_std: torch.Tensor, low=-1.0, high=1.0, *, check: bool = True):
         self.base = DiagGaussian(mean, log_std)
         low = torch.as_tensor(low, dtype=mean.dtype, device=mean.device)
         high = torch.as_tensor(high, dtype=mean.dtype, device=mean.device)
-        if low.dim() > 1 or high.dim() > 1 or low.numel() not in (1, mean.shape[-1]) or high.numel() not in (1, mean.shape[-1]):
-            raise ValueError(f"TanhGaussian: low and high must be numbers or [act_dim] = [{mean.shape[-1]}], "
-                             f"got shapes {list(low.shape)} and {list(high.shape)}")
-        if not bool(torch.all(high > low)):
-            raise ValueError("TanhGaussian: every bound needs high > low")
+        if check:   # off for a learner's actor, whose bounds were checked once (no host sync per step)
+            _check_bounds(low, high, mean.shape[-1])
         self.center, self.half_width = (high + low) / 2, (high - low) / 2
         self._log_det = torch.log(self.half_width).expand(mean.shape[-1:]).sum()  # of the affine map
 

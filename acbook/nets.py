@@ -18,7 +18,7 @@ from torch import nn
 
 from acbook.distributions import Categorical, DiagGaussian, TanhGaussian
 
-__all__ = ["mlp", "ActorCriticNet", "ACTIVATIONS", "TwinQ", "polyak_update", "hidden_matmul_dtype"]
+__all__ = ["mlp", "ActorCriticNet", "ACTIVATIONS", "TwinQ", "Polyak", "polyak_update", "hidden_matmul_dtype"]
 
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 _INITS = ("orthogonal", "default")
@@ -191,7 +191,6 @@ def hidden_matmul_dtype(dtype: torch.dtype) -> torch.dtype:
     return dtype
 
 
-@torch.no_grad()
 def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """φ' ← τ φ + (1 − τ) φ' for every parameter and floating buffer, in place. See chapter 10.
 
@@ -200,18 +199,32 @@ def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """
     if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0.0 < tau <= 1.0:
         raise ValueError(f"polyak_update: tau must be a number in (0, 1], got {tau!r}")
-    t_state, s_state = dict(target.named_parameters()), dict(source.named_parameters())
-    t_state.update((k, v) for k, v in target.named_buffers() if v.is_floating_point())
-    s_state.update((k, v) for k, v in source.named_buffers() if v.is_floating_point())
-    if t_state.keys() != s_state.keys():
-        missing, extra = sorted(s_state.keys() - t_state.keys()), sorted(t_state.keys() - s_state.keys())
-        raise ValueError(f"polyak_update: target and source differ: missing in target {missing}, extra {extra}")
-    for k in t_state:
-        if t_state[k].shape != s_state[k].shape:
-            raise ValueError(f"polyak_update: {k} has shape {list(t_state[k].shape)} in target "
-                             f"but {list(s_state[k].shape)} in source")
-    keys = list(t_state)
-    torch._foreach_lerp_([t_state[k] for k in keys], [s_state[k] for k in keys], float(tau))  # t + tau (s - t)
+    Polyak(target, source).step(tau)
+
+
+class Polyak:
+    """:func:`polyak_update` of one target network, its tensors paired with the source's (and the
+    two checked alike) once when built; :meth:`step` is then one fused lerp, for every step of a
+    learner. The pairs stay valid while both networks keep their tensors (``load_state_dict`` copies
+    into them; ``.to(device)`` does not)."""
+
+    def __init__(self, target: nn.Module, source: nn.Module):
+        t_state, s_state = dict(target.named_parameters()), dict(source.named_parameters())
+        t_state.update((k, v) for k, v in target.named_buffers() if v.is_floating_point())
+        s_state.update((k, v) for k, v in source.named_buffers() if v.is_floating_point())
+        if t_state.keys() != s_state.keys():
+            missing, extra = sorted(s_state.keys() - t_state.keys()), sorted(t_state.keys() - s_state.keys())
+            raise ValueError(f"polyak_update: target and source differ: missing in target {missing}, extra {extra}")
+        for k in t_state:
+            if t_state[k].shape != s_state[k].shape:
+                raise ValueError(f"polyak_update: {k} has shape {list(t_state[k].shape)} in target "
+                                 f"but {list(s_state[k].shape)} in source")
+        self.targets, self.sources = [t_state[k] for k in t_state], [s_state[k] for k in t_state]
+
+    @torch.no_grad()
+    def step(self, tau: float) -> None:
+        """φ' ← φ' + τ (φ − φ'), unchecked: ``tau`` in (0, 1] (SACConfig checks it once)."""
+        torch._foreach_lerp_(self.targets, self.sources, float(tau))
 
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # the squashed actor's log-std range
@@ -235,6 +248,8 @@ class SquashedGaussianActor(nn.Module):
         self.hidden_dtype = hidden_matmul_dtype(hidden_dtype)
         self.body = mlp(int(obs_dim), hidden, activation=activation, init="default")
         self.head = nn.Linear(int(list(hidden)[-1]) if hidden else int(obs_dim), 2 * self.act_dim)
+        if not np.all(action_space.high > action_space.low):
+            raise ValueError(f"SquashedGaussianActor: every bound needs high > low, got {action_space}")
         self.register_buffer("low", torch.as_tensor(action_space.low, dtype=torch.float32))
         self.register_buffer("high", torch.as_tensor(action_space.high, dtype=torch.float32))
 
@@ -244,4 +259,4 @@ class SquashedGaussianActor(nn.Module):
             h = self.body(obs)
         mean, raw = self.head(h.to(self.head.weight.dtype)).chunk(2, dim=-1)
         log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (torch.tanh(raw) + 1.0)
-        return TanhGaussian(mean, log_std, self.low, self.high)
+        return TanhGaussian(mean, log_std, self.low, self.high, check=False)  # bounds checked above, once

@@ -199,17 +199,15 @@ def with_algo(spec, **values):
     return spec.model_copy(update={"algo": spec.algo.model_copy(update=values)})
 
 
-def test_nan_loss_raises_before_the_step():
+def test_a_non_finite_update_raises_naming_it():
+    """The metrics are checked once per update, after it (no check, no host sync inside it)."""
     lrn = ActorCritic(with_algo(make_spec(), critic_lr=float("inf")), 0)
-    lrn.update()  # the infinite step turns the critic's parameters into inf/nan
-    actor = {k: p.clone() for k, p in lrn.net.actor_parameters().items()}
-    with pytest.raises(FloatingPointError, match=r"^update 2: critic loss is nan$"):
+    lrn.update()  # the infinite step turns the critic's parameters into inf/nan; its loss was finite
+    with pytest.raises(FloatingPointError, match=r"^update 2: critic_loss is nan$"):
         lrn.update()
-    assert all(torch.equal(actor[k], p) for k, p in lrn.net.actor_parameters().items())
     lrn = ActorCritic(with_algo(make_spec(), actor_lr=float("inf")), 0)
-    lrn.update()
-    with pytest.raises(FloatingPointError, match="update 2: the policy's output is not finite"):
-        lrn.update()
+    with pytest.raises(FloatingPointError, match=r"^update 1: kl is nan$"):
+        lrn.update()  # the step that left π non-finite is caught in its own update, through kl
 
 
 # ---------------------------------------------------------------- episodes, evaluation, resume

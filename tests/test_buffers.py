@@ -175,3 +175,15 @@ def test_load_state_dict_refuses_another_layout_and_changes_nothing():
     with pytest.raises(ValueError, match="pos must be in"):
         wrong.load_state_dict({**wrong.state_dict(), "pos": 99})
     assert wrong.state_dict()["steps"] == 0
+
+
+def test_an_unchecked_buffer_skips_the_checks_and_stores_the_same():
+    checked, unchecked = cartpole_buffer(40), ReplayBuffer(40, 4, (4,), (), act_dtype=torch.int64, checked=False)
+    run(checked, 12)
+    run(unchecked, 12)
+    for name, t in checked.arrays().items():
+        assert torch.equal(t, unchecked.arrays()[name]), name
+    z = np.zeros((4, 4))
+    unchecked.add(z + 5, np.zeros(4), np.zeros(4), z, np.zeros(4), np.zeros(4))  # obs does not continue: not checked
+    with pytest.raises(ValueError, match="obs differs from next_obs"):
+        checked.add(z + 5, np.zeros(4), np.zeros(4), z, np.zeros(4), np.zeros(4))

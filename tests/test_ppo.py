@@ -8,8 +8,9 @@ import pytest
 import torch
 
 import test_actor_critic  # noqa: F401  (registers the AcbookTestChain envs)
+from acbook.configs import EnvConfig, NetworkConfig
 from acbook.experiments.spec import SpecError, parse_spec, resolve
-from acbook.learners.ppo import PPO, normalized
+from acbook.learners.ppo import PPO, PPOConfig, normalized
 
 torch.set_num_threads(1)
 
@@ -245,3 +246,12 @@ def test_hidden_dtype_is_float32_or_bfloat16():
     with pytest.raises(SpecError) as e:
         resolve(parse_spec(__import__("yaml").safe_dump(spec_dict(hidden_dtype="float16"))), "smoke")
     assert any(p.endswith("algo.hidden_dtype") for p, _ in e.value.errors), e.value.errors
+
+
+def test_a_non_finite_loss_stops_the_update_that_made_it():
+    config = PPOConfig(rollout_steps=16, epochs=2, minibatch_size=8, lr_schedule="constant")
+    lrn = PPO(config.model_copy(update={"lr": float("inf")}), seed=0, env=EnvConfig(id="CartPole-v1", num_envs=2),
+              network=NetworkConfig(hidden=[16, 16]))   # model_copy: a value validation would refuse
+    with pytest.raises(FloatingPointError, match=r"^update 1: (policy|value)_loss is nan$"):
+        lrn.update()   # the first Adam step makes the parameters nan; the later minibatches' losses show it
+    lrn.close()

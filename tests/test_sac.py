@@ -155,3 +155,12 @@ def test_bfloat16_hidden_matmuls_learn_reproducibly_with_float32_parameters():
 
 def test_twin_defaults_to_true():
     assert make().config.twin is True
+
+
+def test_a_non_finite_loss_stops_the_update_that_made_it():
+    lrn = make(critic_lr=1e30)
+    with pytest.raises(FloatingPointError, match=r"^update \d+: (critic|actor)_loss is nan$"):
+        for _ in range(100):
+            lrn.update()
+    assert lrn.updates == 20   # the first update that learns (learning_starts: 40 env steps of 2 envs)
+    lrn.close()

@@ -6,7 +6,7 @@ import pytest
 import torch
 from torch import nn
 
-from acbook.nets import TwinQ, mlp, polyak_update
+from acbook.nets import Polyak, TwinQ, mlp, polyak_update
 
 
 def separate_critics(twin: TwinQ) -> list[nn.Sequential]:
@@ -115,3 +115,21 @@ def test_polyak_update_refuses_bad_input():
         polyak_update(a, b, 0.5)
     with pytest.raises(ValueError, match="differ"):
         polyak_update(a, nn.Sequential(nn.Linear(2, 2)), 0.5)
+
+
+def test_a_polyak_built_once_steps_as_polyak_update_does_and_survives_load_state_dict():
+    torch.manual_seed(5)
+    source = TwinQ(4, 2, (8,))
+    target_a, target_b = copy.deepcopy(source), copy.deepcopy(source)
+    with pytest.raises(ValueError, match=r"weights.0 has shape \[2, 6, 8\] in target but \[2, 6, 16\]"):
+        Polyak(target_a, TwinQ(4, 2, (16,)))   # checked once, when built
+    polyak = Polyak(target_b, source)
+    for step in range(3):
+        with torch.no_grad():
+            for p in source.parameters():
+                p.add_(torch.randn_like(p))
+        if step == 1:   # a resume copies into the same tensors: the pairs still hold
+            source.load_state_dict(copy.deepcopy(source.state_dict()))
+        polyak_update(target_a, source, 0.05)
+        polyak.step(0.05)
+        assert all(torch.equal(p, q) for p, q in zip(target_a.parameters(), target_b.parameters()))

@@ -6,7 +6,7 @@ The learner contract (chapter 8; `acbook.learners.base` holds it as a Protocol):
 `state_dict()` (small state only: it must not deep-copy large buffers), `load_state_dict(d)`,
 `close()`, and optionally `arrays() -> dict[str, torch.Tensor]`: large preallocated tensors that
 the checkpoint saves each to its own file and restores in place (`acbook.experiments.checkpoint`).
-`update()` raises FloatingPointError on a non-finite loss before applying it.
+`update()` raises FloatingPointError when a loss of that update is not finite.
 
 A run's identity is its spec hash and its learner: the registered `algo.name` when the registry's
 learner runs, the "module:Class" of an override. A finished seed's files are checked against the

@@ -71,9 +71,11 @@ class ActorCritic(LearnerBase):
 
     ``ActorCritic(A2CConfig(...), seed, env="CartPole-v1")``, or ``ActorCritic(spec, seed)``: see
     :class:`acbook.learners.base.LearnerBase`. :meth:`update` returns the metrics listed in the
-    module docstring."""
+    module docstring; ``kl`` is checked finite with the losses, so an actor step that left π
+    non-finite stops the run in its own update."""
 
     Config = A2CConfig
+    FINITE = ("critic_loss", "actor_loss", "kl")
 
     def __init__(self, config: A2CConfig, seed: int, **setup):
         super().__init__(config, seed, **setup)
@@ -88,12 +90,6 @@ class ActorCritic(LearnerBase):
 
     def collect(self) -> Rollout:
         """``rollout_steps`` steps of every env with the current π_θ."""
-        with torch.no_grad():
-            first = self.net.dist(self.loop.obs)
-        out = first.logits if self.net.discrete else torch.cat([first.mean, first.log_std], -1)
-        if not torch.isfinite(out).all():
-            raise FloatingPointError(f"update {self.updates + 1}: the policy's output is not finite "
-                                     "(the last actor step made the parameters inf/nan)")
         return self.loop.collect(self.net.dist, self.config.rollout_steps, self.generator)
 
     def fit_critic(self, b: Rollout, targets: torch.Tensor) -> dict[str, float]:
@@ -101,8 +97,7 @@ class ActorCritic(LearnerBase):
         a, out = self.config, {}
         for k in range(a.critic_updates):
             loss = value_loss(self.net.value(b.states), targets, b.mask)
-            norm = clipped_step(self.critic_opt, self.net.critic_parameters().values(), loss,
-                                a.max_grad_norm, f"update {self.updates + 1}: critic")
+            norm = clipped_step(self.critic_opt, self.net.critic_parameters().values(), loss, a.max_grad_norm)
             if k == 0:
                 out = {"critic_loss": loss.item(), "critic_grad_norm": norm}
         return out
@@ -114,8 +109,7 @@ class ActorCritic(LearnerBase):
         entropy = masked_mean(dist.entropy(), b.mask)
         pg_loss = policy_gradient_loss(dist.log_prob(b.actions), adv, b.mask)
         actor_loss = pg_loss - a.entropy_coef * entropy
-        norm = clipped_step(self.actor_opt, self.net.actor_parameters().values(), actor_loss,
-                            a.max_grad_norm, f"update {self.updates + 1}: actor")
+        norm = clipped_step(self.actor_opt, self.net.actor_parameters().values(), actor_loss, a.max_grad_norm)
         return {"actor_loss": actor_loss.item(), "pg_loss": pg_loss.item(),
                 "entropy": entropy.item(), "actor_grad_norm": norm}
 
@@ -132,10 +126,11 @@ class ActorCritic(LearnerBase):
         metrics |= self.actor_step(b, adv)
         self.updates += 1
         v, valid_adv = values[:-1], adv[b.mask]
-        return {**metrics, "explained_variance": explained_variance(v, targets, b.mask).item(),
-                "kl": probe.policy_kl(before, self.net, b.states, b.mask),
-                "adv_mean": valid_adv.mean().item(), "adv_std": valid_adv.std(unbiased=False).item(),
-                **probe.value_lag(v, returns, b.mask), "valid_frac": b.mask.float().mean().item(), **lab}
+        metrics |= {"explained_variance": explained_variance(v, targets, b.mask).item(),
+                    "kl": probe.policy_kl(before, self.net, b.states, b.mask),
+                    "adv_mean": valid_adv.mean().item(), "adv_std": valid_adv.std(unbiased=False).item(),
+                    **probe.value_lag(v, returns, b.mask), "valid_frac": b.mask.float().mean().item(), **lab}
+        return self.checked(metrics)
 
     # ------------------------------------------------------------ checkpoints
 

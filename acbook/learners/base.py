@@ -17,11 +17,13 @@ budget, collects finished episodes with :meth:`pop_episodes`, evaluates, and che
   tensors before ``load_state_dict``, so no second copy is ever held in memory.
 
 Settings are checked once, when the configs are built (and the learner checks the ones that
-depend on the env).
+depend on the env); the per-step code checks nothing. A non-finite loss is caught from the
+metrics :meth:`update` returns, once per update.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Protocol, runtime_checkable
 
 import torch
@@ -41,7 +43,7 @@ class Learner(Protocol):
     def update(self) -> dict[str, float]:
         """Collect experience and learn from it once; the metrics of that update.
 
-        Raises FloatingPointError (naming the update) before applying a non-finite loss."""
+        Raises FloatingPointError (naming the update) when a loss of that update is not finite."""
 
     def pop_episodes(self) -> list[dict]:
         """Training episodes finished since the last call: ``env_step``, ``return``, ``length``."""
@@ -83,6 +85,7 @@ class LearnerBase:
     """
 
     Config: type[Config]            # the learner's own config class (PPOConfig, ...)
+    FINITE: tuple[str, ...] = ()    # metrics of update() that must be finite (its losses)
 
     def __init__(self, config, seed: int, *, env: EnvConfig | str | None = None,
                  network: NetworkConfig | None = None, device: str = "cpu", total_steps: int | None = None):
@@ -127,6 +130,14 @@ class LearnerBase:
         while self.env_steps < total_steps:
             self.update()
         return self
+
+    def checked(self, metrics: dict[str, float]) -> dict[str, float]:
+        """``metrics`` of the update just made, after checking that its losses (``FINITE``) are
+        finite; FloatingPointError naming the update and the loss otherwise."""
+        for k in self.FINITE:
+            if k in metrics and not math.isfinite(metrics[k]):
+                raise FloatingPointError(f"update {self.updates}: {k} is {metrics[k]}")
+        return metrics
 
     @property
     def env_steps(self) -> int:

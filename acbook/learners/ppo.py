@@ -87,6 +87,7 @@ class PPO(LearnerBase):
     :class:`acbook.learners.base.LearnerBase` for the other arguments."""
 
     Config = PPOConfig
+    FINITE = ("policy_loss", "value_loss")
 
     def __init__(self, config: PPOConfig, seed: int, **setup):
         super().__init__(config, seed, **setup)
@@ -139,8 +140,9 @@ class PPO(LearnerBase):
         self.updates += 1
         mean = {k: sum(s[k] for s in stats) / len(stats) for k in stats[0]}
         extra = advantage_stats(flat) if a.log_advantages else {}
-        return {**mean, "explained_variance": explained_variance(values[:-1], returns, b.mask).item(),
-                "lr": lr, "epochs": epochs, "valid_frac": b.mask.float().mean().item(), **extra}
+        metrics = {**mean, "explained_variance": explained_variance(values[:-1], returns, b.mask).item(),
+                   "lr": lr, "epochs": epochs, "valid_frac": b.mask.float().mean().item(), **extra}
+        return self.checked(metrics)
 
     def minibatch_step(self, f: "_Flat") -> dict[str, float]:
         """One Adam step on the clipped surrogate, the (clipped) value loss and the entropy bonus."""
@@ -152,8 +154,7 @@ class PPO(LearnerBase):
         value_loss = ppo_value_loss(self.net.value(f.states), f.values_old, f.returns, a.vf_clip, mask=m)
         entropy = dist.entropy()[m].mean()
         loss = policy_loss + a.vf_coef * value_loss - a.ent_coef * entropy
-        clipped_step(self.opt, self.net.parameters(), loss, a.max_grad_norm,
-                     f"update {self.updates + 1}: PPO")
+        clipped_step(self.opt, self.net.parameters(), loss, a.max_grad_norm)
         return {"policy_loss": policy_loss.item(), "value_loss": value_loss.item(),
                 "entropy": entropy.item(), "approx_kl": approx_kl(logp, f.logp_old, m).item(),
                 "clip_frac": clip_fraction(logp, f.logp_old, a.clip_eps, m).item()}

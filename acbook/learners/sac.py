@@ -30,7 +30,7 @@ from acbook.learners.base import LearnerBase
 from acbook.learners.configs import SACConfig
 from acbook.learners.optim import clipped_step
 from acbook.learners.rng import seeded
-from acbook.nets import SquashedGaussianActor, TwinQ, polyak_update
+from acbook.nets import Polyak, SquashedGaussianActor, TwinQ
 from acbook.returns import soft_td_target
 
 __all__ = ["SAC", "SACConfig"]
@@ -67,7 +67,7 @@ class Temperature:
     def step(self, logp: torch.Tensor) -> None:
         if self.opt is not None:
             loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
-            clipped_step(self.opt, [self.log_alpha], loss, None, "alpha", measure=False)
+            clipped_step(self.opt, [self.log_alpha], loss, None, measure=False)
 
     def state_dict(self) -> dict:
         return {"log_alpha": self.log_alpha.detach(), "opt": self.opt.state_dict() if self.opt else None}
@@ -86,6 +86,7 @@ class SAC(LearnerBase):
     activation="relu"))``, or ``SAC(spec, seed)``: see :class:`acbook.learners.base.LearnerBase`."""
 
     Config = SACConfig
+    FINITE = ("critic_loss", "actor_loss")
 
     def __init__(self, config: SACConfig, seed: int, **setup):
         super().__init__(config, seed, **setup)
@@ -99,7 +100,9 @@ class SAC(LearnerBase):
         self.actor, self.critic = self.actor.to(dev), self.critic.to(dev)
         self.policy = self.actor
         self.target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.buffer = ReplayBuffer(a.buffer_size, self.loop.num_envs, obs_space.shape, (act_dim,), device=dev)
+        self.polyak = Polyak(self.target, self.critic)  # target ← τ critic + (1 − τ) target
+        self.buffer = ReplayBuffer(a.buffer_size, self.loop.num_envs, obs_space.shape, (act_dim,), device=dev,
+                                   checked=False)  # the loop below passes what add() expects
         self.actor_opt = adam(self.actor.parameters(), a.actor_lr)
         self.critic_opt = adam(self.critic.parameters(), a.critic_lr)
         self.temperature = Temperature(a.alpha, a.target_entropy, act_dim, a.critic_lr, dev)
@@ -126,7 +129,7 @@ class SAC(LearnerBase):
         while self._debt >= 1.0:
             stats.append(self.gradient_step())
             self._debt -= 1.0
-        return {**mean_metrics(stats), "buffer": float(len(self.buffer))}
+        return self.checked({**mean_metrics(stats), "buffer": float(len(self.buffer))})
 
     def gradient_step(self) -> dict[str, torch.Tensor]:
         """One minibatch: critics, then actor, then temperature, then the targets (metrics as 0-dim tensors)."""
@@ -137,17 +140,15 @@ class SAC(LearnerBase):
             q_next = self.target(b.next_obs, a_next)  # [2, B]; twin: false passes Q1' twice
             y = soft_td_target(b.rewards, b.terminated, q_next[0], q_next[int(a.twin)], logp_next, a.gamma, alpha)
         critic_loss = (self.critic(b.obs, b.actions) - y).pow(2).mean(-1).sum()
-        clipped_step(self.critic_opt, self.critic.parameters(), critic_loss, None,
-                     f"update {self.updates}: critic", measure=False)
+        clipped_step(self.critic_opt, self.critic.parameters(), critic_loss, None, measure=False)
         act, logp = self.actor(b.obs).rsample_and_log_prob(self.generator)
         self.critic.requires_grad_(False)  # the actor's loss moves the actor only
         q = self.critic(b.obs, act)[: 1 + a.twin].min(0).values  # twin: false uses the first critic only
         self.critic.requires_grad_(True)
         actor_loss = (alpha * logp - q).mean()
-        clipped_step(self.actor_opt, self.actor.parameters(), actor_loss, None, f"update {self.updates}: actor",
-                     measure=False)
+        clipped_step(self.actor_opt, self.actor.parameters(), actor_loss, None, measure=False)
         self.temperature.step(logp)
-        polyak_update(self.target, self.critic, a.tau)
+        self.polyak.step(a.tau)
         return {"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach(), "q": q.detach().mean(),
                 "entropy": -logp.detach().mean(), "alpha": alpha}
 
