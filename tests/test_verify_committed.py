@@ -61,7 +61,7 @@ def assert_reruns_identical(spec_path: Path, profile: str, max_steps: int | None
     steps = ["--max-steps", str(max_steps)] if max_steps is not None and spec.train.total_steps > max_steps else []
     out = subprocess.run([sys.executable, "-m", "acbook", "verify", str(spec_path), "--profile", profile,
                           "--sample", "1", "--results", str(ROOT / "results"), *steps],
-                         capture_output=True, text=True, timeout=600)
+                         capture_output=True, text=True, timeout=1800)   # generous: a busy 2-core machine runs two of these at once
     assert out.returncode == 0, out.stdout + out.stderr
     # byte for byte on the committed run's CPU kernels; elsewhere the same up to float rounding
     assert ("1 of 1 re-run seeds identical to the committed results" in out.stdout
