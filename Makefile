@@ -19,10 +19,12 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
 	@touch $@
 
-# The chapters as notebooks, for nbval (jupytext MyST markdown -> ipynb).
+# The chapters as notebooks, for nbval (jupytext MyST markdown -> ipynb), in one process.
 chapters: env
 	@rm -rf $(NBDIR) && mkdir -p $(NBDIR)
-	@for f in book/*.md; do $(BIN)/jupytext --quiet --to ipynb -o $(NBDIR)/$$(basename $$f .md).ipynb $$f; done
+	@$(BIN)/python -c 'import sys, jupytext; from pathlib import Path; \
+	[jupytext.write(jupytext.read(f), Path(sys.argv[1]) / (Path(f).stem + ".ipynb")) for f in sys.argv[2:]]' \
+	  $(NBDIR) book/*.md
 
 # Every chapter re-executed through nbval (a wrong number anywhere fails) and the unit tests, spread
 # over the cores by pytest-xdist; --dist loadfile keeps each notebook's cells on one worker, in order,
