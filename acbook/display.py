@@ -1,6 +1,7 @@
 """What a chapter puts on the page besides prose: acbook's real source, and tables, through one path."""
 
 import inspect
+import numbers
 from pathlib import Path
 
 
@@ -17,6 +18,32 @@ def show_source(obj):
     where = f"acbook/{path.name}" if path.parent.name == "acbook" else path.name
     name = getattr(obj, "__qualname__", getattr(obj, "__name__", where))
     return Markdown(f"*`{name}` — from `{where}`, line {line}:*\n\n```python\n{src.rstrip()}\n```")
+
+
+MINUS = "\u2212"   # the true minus sign; a hyphen-minus "-" reads as a dash in prose
+
+
+def num(x, spec: str = "") -> str:
+    """``x`` formatted with the format ``spec`` (as in ``f"{x:{spec}}"``), with a true minus sign
+    (U+2212) for a negative number and its exponent, and no sign on a value that rounds to zero
+    ("0.00", not "−0.00"). For prose, tables and captions; math inside ``$...$`` needs none.
+
+    >>> num(-0.5, ".2f")
+    '−0.50'
+    """
+    if hasattr(x, "item") and getattr(x, "ndim", 0) == 0:   # a NumPy or torch scalar
+        x = x.item()
+    if isinstance(x, bool) or not isinstance(x, numbers.Real):
+        raise TypeError(f"num: expected a real number, got {type(x).__name__} {x!r}")
+    text = format(x, spec)
+    if text.lstrip().startswith("-") and _rounds_to_zero(text):
+        text = text.replace("-", "", 1)
+    return text.replace("-", MINUS)
+
+
+def _rounds_to_zero(text: str) -> bool:
+    digits = text.split("e")[0].split("E")[0]
+    return not any(ch in "123456789" for ch in digits)
 
 
 def _cell(x) -> str:
