@@ -3,7 +3,7 @@
 ``smoke`` runs in seconds (CI), ``short`` in minutes on a laptop, ``full`` is the lecture's budget.
 """
 
-PROFILES = ("smoke", "short", "full")
+from acbook.experiments.spec import PROFILES   # the one list: every spec has these three
 
 
 def budget(profile: str, *, smoke, short, full=None):

@@ -279,14 +279,33 @@ def test_a_non_finite_override_is_refused_by_validate():
     assert ("variants.v.algo.actor_lr", "must be a finite number, got inf") in info.value.errors
 
 
-def test_keys_added_later_leave_the_hash_alone_at_their_neutral_value():
-    from acbook.experiments.spec import HASH_NEUTRAL
+def test_keys_added_later_leave_the_hash_alone_at_their_migration_default():
+    from acbook.experiments.spec import MIGRATIONS
 
     base = resolve(parse_spec(yaml.safe_dump(GOOD)), "short")
-    assert ("train", "device") in HASH_NEUTRAL
+    assert any((m.section, m.key, m.default) == ("train", "device", "cpu") for m in MIGRATIONS)
     same = base.model_copy(update={"train": base.train.model_copy(update={"device": "cpu"})})
     other = base.model_copy(update={"train": base.train.model_copy(update={"device": "cuda"})})
     assert same.content_hash() == base.content_hash() != other.content_hash()
+
+
+def test_the_hash_is_that_of_the_spec_as_first_written():
+    """Hashed by hand, the way specs were before any migration's key existed: the canonical JSON
+    without the migrated keys (all at their defaults here) equals `content_hash`."""
+    import hashlib
+    import json
+
+    from acbook.experiments.spec import MIGRATIONS, SCHEMA_VERSION
+
+    assert [m.version for m in MIGRATIONS] == list(range(2, SCHEMA_VERSION + 1))
+    spec = resolve(parse_spec(yaml.safe_dump(GOOD)), "short")
+    data = spec.model_dump(mode="json", exclude={"description", "seeds"})
+    for m in MIGRATIONS:
+        if m.key in data[m.section]:
+            assert data[m.section][m.key] == m.default, (m.section, m.key)
+            del data[m.section][m.key]
+    canon = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    assert spec.content_hash() == hashlib.sha256(canon.encode()).hexdigest()
 
 
 def test_a_bad_variant_name_is_quoted_in_the_error():

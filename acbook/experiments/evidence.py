@@ -20,12 +20,9 @@ from pathlib import Path
 
 from acbook.experiments.aggregate import load_runs
 from acbook.experiments.runner import run_seed
-from acbook.experiments.spec import BASELINE, SpecFile, load_spec, resolve
+from acbook.experiments.spec import BASELINE, PROFILES, SpecFile, load_spec, resolve
 from acbook.experiments.sweep import sweep
 from acbook.paths import results_dir, specs_dir
-
-
-CHAPTER_PROFILES = ("smoke", "short", "full")   # what each means here: the module docstring
 
 
 class MissingResults(Exception):
@@ -90,8 +87,8 @@ def evidence(spec: str | Path, profile: str, variants: list[str] | None = None) 
     ``variants``: the variants read (default: all, baseline first). At ``short`` every seed of
     each must be committed and finished, or MissingResults names the folder and the command.
     """
-    if profile not in CHAPTER_PROFILES:
-        raise ValueError(f"unknown profile {profile!r}; expected one of {', '.join(CHAPTER_PROFILES)}")
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; expected one of {', '.join(PROFILES)}")
     path = _spec_path(spec)
     sf = load_spec(path)
     names = variants or sf.variant_names()

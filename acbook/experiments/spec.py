@@ -23,6 +23,7 @@ import hashlib
 import json
 import re
 import typing
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -40,14 +41,48 @@ from acbook.configs import (_NUMERIC_STR, NAME_MAX, RESERVED_NAMES, Bool, Config
                             Seed)
 from acbook.experiments.algos import ALGOS, AlgoSpec
 
-REQUIRED_PROFILES = ("smoke", "short", "full")
-# Keys added after results existed, with the value that reproduces the runs made before them.
-HASH_NEUTRAL: dict[tuple[str, str], Any] = {("train", "device"): "cpu", ("env", "backend"): "gymnasium",
-                                             ("env", "threads"): 2,
-                                             ("train", "threads"): 1,
-                                             ("env", "clip_obs"): None, ("env", "clip_reward"): None,
-                                             ("train", "warm_start"): None, ("algo", "log_advantages"): False,
-                                             ("algo", "hidden_dtype"): "float32"}
+PROFILES = ("smoke", "short", "full")   # the budgets every spec has: seconds (CI), minutes, the lecture's
+
+
+@dataclass(frozen=True)
+class Migration:
+    """Schema version ``version - 1`` -> ``version``: ``section.key`` was added with ``default``,
+    the value that reproduces what runs did before the key existed."""
+
+    version: int
+    section: str
+    key: str
+    default: Any
+
+
+# The spec schema's history, oldest first. Version 1 is the schema of the first committed results.
+# A key added later gets a migration here, so that every result made before it keeps its hash.
+MIGRATIONS = (
+    Migration(2, "train", "device", "cpu"),
+    Migration(3, "env", "backend", "gymnasium"),
+    Migration(4, "env", "threads", 2),
+    Migration(5, "train", "threads", 1),
+    Migration(6, "env", "clip_obs", None),
+    Migration(7, "env", "clip_reward", None),
+    Migration(8, "train", "warm_start", None),
+    Migration(9, "algo", "log_advantages", False),
+    Migration(10, "algo", "hidden_dtype", "float32"),
+    Migration(11, "algo", "probe_every", 0),
+)
+SCHEMA_VERSION = MIGRATIONS[-1].version   # the schema this code reads and writes
+
+
+def as_first_written(data: dict) -> dict:
+    """``data`` (a spec's JSON, current schema) with each key that a migration added, and that holds
+    the migration's default, taken out again: how a spec is hashed. A key set to anything else stays,
+    so the spec hashes as a new experiment. Each migration undoes on its own, newest first."""
+    for m in reversed(MIGRATIONS):
+        section = data.get(m.section)
+        if isinstance(section, dict) and section.get(m.key, m.default) == m.default:
+            section.pop(m.key, None)
+    return data
+
+
 BASELINE = "baseline"
 # Top-level keys a profile or variant may not override: they name the experiment itself.
 _NOT_OVERRIDABLE = ("id", "profiles", "variants", "report")
@@ -128,15 +163,12 @@ class Spec(Config):
         """sha256 of the canonical JSON of everything that shapes one seed's run.
 
         `description` (prose) and `seeds` (each seed is its own run directory) are left out,
-        so editing the prose or adding seeds does not invalidate existing results. So is a key of
-        ``HASH_NEUTRAL`` while it holds the value that reproduces what runs did before the key
-        existed: adding such a key does not invalidate results, and setting it otherwise does.
+        so editing the prose or adding seeds does not invalidate existing results. The data is
+        hashed as first written (`as_first_written`, by the schema's `MIGRATIONS`): a key added after
+        results existed does not change their hash while it holds its migration's default.
         A float -0.0 is hashed as 0.0: the two are the same value, so the same experiment.
         """
-        data = self.model_dump(mode="json", exclude={"description", "seeds"})
-        for (section, key), neutral in HASH_NEUTRAL.items():
-            if section in data and data[section].get(key, neutral) == neutral:
-                data[section].pop(key, None)
+        data = as_first_written(self.model_dump(mode="json", exclude={"description", "seeds"}))
         canon = json.dumps(_positive_zero(data), sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(canon.encode()).hexdigest()
 
@@ -169,7 +201,7 @@ class SpecFile(Spec):
     @field_validator("profiles")
     @classmethod
     def _required_profiles(cls, v: dict) -> dict:
-        missing = [p for p in REQUIRED_PROFILES if p not in v]
+        missing = [p for p in PROFILES if p not in v]
         if missing:
             raise PydanticCustomError("acbook", "missing required profile(s): {m} (smoke, short and full are required)",
                                       {"m": ", ".join(missing)})
