@@ -23,7 +23,7 @@ import torch
 
 from acbook import envs as _envs
 
-__all__ = ["Policy", "Walk", "load", "policy_state", "save", "walk", "FILE"]
+__all__ = ["Policy", "Walk", "clipped_share", "load", "policy_state", "save", "walk", "FILE"]
 
 FILE = "policy.pt"
 FORMAT = 1
@@ -42,6 +42,7 @@ class Policy:
     def distribution(self, obs: torch.Tensor):
         return self.actor.dist(obs) if self.kind == "actor_critic_net" else self.actor(obs)
 
+    @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = True, generator: torch.Generator | None = None) -> np.ndarray:
         """Actions for a batch of (already normalized) observations: the deterministic action, or a sample."""
         d = self.distribution(torch.as_tensor(obs, dtype=torch.float32))
@@ -142,27 +143,42 @@ class Walk:
     distance: list[float]   # x at the end minus x at the start (m)
     velocity: list[float]   # mean forward velocity, distance / (length * dt) (m/s)
     terms: list[dict[str, float]]   # each episode's sum of every ``reward_*`` term the env reports
+    clipped: list[float]    # per episode: the share of a sampled action's components outside the box
 
     def summary(self) -> dict[str, float]:
         return {"return": statistics.fmean(self.returns), "length": statistics.fmean(self.lengths),
                 "distance": statistics.fmean(self.distance), "velocity": statistics.fmean(self.velocity)}
 
 
+def clipped_share(policy: Policy, obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
+    """The expected share of the components of an action *sampled* from π(·|s) that lie outside the
+    box [low, high], averaged over the states ``obs``: what an env that clips its actions moves onto
+    a bound. A Gaussian policy (PPO) is scored in closed form per state; a tanh-squashed one (SAC)
+    stays inside its box, 0. See chapters 10 and 11."""
+    if policy.kind != "actor_critic_net":
+        return 0.0
+    from acbook.soft import gaussian_clip_share
+
+    d = policy.distribution(torch.as_tensor(obs, dtype=torch.float32))
+    return float(gaussian_clip_share(d.mean, d.log_std.exp(), torch.as_tensor(low), torch.as_tensor(high)).mean())
+
+
 def walk(policy: Policy, episodes: int = 5, seed: int = 0) -> Walk:
     """``episodes`` deterministic episodes, episode i reset with seed ``seed + i``; x is the
     MuJoCo root's ``qpos[0]`` (read after each step: the vector env resets only on the step after
-    the last). See chapter 11."""
+    the last). Along the way, :func:`clipped_share` of the states visited. See chapter 11."""
     env = policy.make_env(1)
     sim = env.unwrapped.envs[0].unwrapped   # the MuJoCo env under the wrappers
     space = env.single_action_space
     clip = (lambda a: np.clip(a, space.low, space.high)) if hasattr(space, "low") else (lambda a: a)
-    out = Walk([], [], [], [], [])
+    out = Walk([], [], [], [], [], [])
     try:
         for i in range(int(episodes)):
             o, _ = env.reset(seed=seed + i)
             x0 = x = float(sim.data.qpos[0])
-            total, n, done, terms = 0.0, 0, False, {}
+            total, n, done, terms, seen = 0.0, 0, False, {}, []
             while not done:
+                seen.append(o[0])
                 o, r, te, tr, info = env.step(clip(policy.act(o)))
                 x = float(sim.data.qpos[0])
                 total, n, done = total + float(r[0]), n + 1, bool(te[0] or tr[0])
@@ -173,6 +189,8 @@ def walk(policy: Policy, episodes: int = 5, seed: int = 0) -> Walk:
             out.distance.append(x - x0)
             out.velocity.append((x - x0) / (n * float(sim.dt)))
             out.terms.append(terms)
+            out.clipped.append(clipped_share(policy, np.stack(seen), space.low, space.high)
+                               if hasattr(space, "low") else 0.0)
     finally:
         env.close()
     return out

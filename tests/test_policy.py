@@ -57,7 +57,43 @@ def test_walk_measures_what_an_independent_loop_measures(tmp_path):
         assert w.distance[i] == pytest.approx(info["x_position"] - x0, abs=1e-9)
         assert w.velocity[i] == pytest.approx((info["x_position"] - x0) / (n * env.unwrapped.dt), abs=1e-9)
         assert sum(w.terms[i].values()) == pytest.approx(total, rel=1e-9)   # the terms add up to the reward
+        assert w.clipped[i] == 0.0                                            # tanh stays inside the box
     env.close()
+
+
+def test_clipped_share_is_the_share_of_sampled_components_the_box_clips(tmp_path):
+    lrn = _trained(PPO, "ppo-hopper", 2)       # a Gaussian policy on Hopper's [-1, 1]^3
+    try:
+        policy.save(tmp_path / policy.FILE, lrn)
+    finally:
+        lrn.close()
+    p = policy.load(tmp_path / policy.FILE)
+    obs = np.random.default_rng(0).normal(size=(40, 11)).astype(np.float32)
+    low, high = np.full(3, -1.0, np.float32), np.full(3, 1.0, np.float32)
+    gen = torch.Generator().manual_seed(3)
+    draws = np.stack([p.act(obs, deterministic=False, generator=gen) for _ in range(2000)])   # [2000, 40, 3]
+    counted = float(((draws < low) | (draws > high)).mean())
+    share = policy.clipped_share(p, obs, low, high)
+    assert 0.01 < share < 0.99
+    assert share == pytest.approx(counted, abs=5 * np.sqrt(share * (1 - share) / draws.size) + 0.002)
+    half = policy.clipped_share(p, obs, low / 2, high / 2)
+    assert half > share                       # a narrower box clips more
+
+
+def test_a_squashed_policy_never_leaves_its_box(tmp_path):
+    lrn = _trained(SAC, "sac-humanoid", 120)
+    try:
+        policy.save(tmp_path / policy.FILE, lrn)
+    finally:
+        lrn.close()
+    p = policy.load(tmp_path / policy.FILE)
+    env = gym.make("Humanoid-v5")
+    box, obs_dim = env.action_space, env.observation_space.shape[0]
+    env.close()
+    obs = np.random.default_rng(0).normal(size=(5, obs_dim)).astype(np.float32)
+    assert policy.clipped_share(p, obs, box.low, box.high) == 0.0
+    draws = np.stack([p.act(obs, deterministic=False) for _ in range(200)])
+    assert ((draws >= box.low) & (draws <= box.high)).all()
 
 
 class _Payload:
