@@ -10,9 +10,10 @@ from pathlib import Path
 from typing import Any
 
 from acbook.experiments import integrity
-from acbook.experiments.artifacts import RUN_DIR_RE, DamagedFile, _git, read_json
+from acbook.experiments.artifacts import DamagedFile, _git, read_json
 from acbook.experiments.catalog import load_all
-from acbook.experiments.spec import SpecError, resolve
+from acbook.experiments.layout import RunPath, seed_of
+from acbook.experiments.spec import BASELINE, SpecError, resolve, set_variant_name
 
 
 def _tracked_run_jsons(root: Path) -> list[Path] | None:
@@ -32,7 +33,7 @@ def run_json_files(root: str | Path = ".", tracked_only: bool | None = None) -> 
     if tracked_only and tracked is None:
         raise RuntimeError(f"{root} is not a git work tree")
     files = tracked if tracked is not None else sorted((root / "results").glob("*/*/*/*/run.json"))
-    return [f for f in files if RUN_DIR_RE.match(f.parent.name) and len(f.relative_to(root).parts) == 6]
+    return [f for f in files if seed_of(f.parent.name) is not None and len(f.relative_to(root).parts) == 6]
 
 
 def stale_results(root: str | Path = ".", tracked_only: bool | None = None,
@@ -54,7 +55,8 @@ def stale_results(root: str | Path = ".", tracked_only: bool | None = None,
     hashes: dict = {}
     for rj in run_json_files(root, tracked_only):
         run_dir = rj.parent
-        spec_id, profile, variant = run_dir.parts[-4:-1]
+        run = RunPath.parse(run_dir)
+        spec_id, profile, variant = run.spec, run.profile, run.variant
         rel = str(run_dir.relative_to(root))
         try:
             info = read_json(rj)
@@ -68,7 +70,7 @@ def stale_results(root: str | Path = ".", tracked_only: bool | None = None,
         key = (spec_id, profile, variant)
         if key not in hashes:
             try:
-                hashes[key] = resolve(specs[spec_id], profile, variant).content_hash()
+                hashes[key] = current_hash(info, specs[spec_id], profile, variant)
             except SpecError as e:
                 hashes[key] = e
         current = hashes[key]
@@ -90,10 +92,26 @@ def _learner_or_damage(run_dir: Path, info: dict, algo: str) -> str | None:
     return integrity.damage(run_dir, info) or integrity.render_damage(run_dir, info)
 
 
+def current_hash(info: dict, spec_file: Any, profile: str, variant: str) -> str:
+    """The spec hash a run in the folder `variant` should record now: its profile and variant
+    resolved, or for a run of the command line's --set (run.json's ``set``: the variant it was set
+    on and the overrides), that variant with those overrides, in the folder they name. SpecError if
+    neither resolves."""
+    rec = info.get("set")
+    if rec is None:
+        return resolve(spec_file, profile, variant).content_hash()
+    base, sets = (rec.get("variant", BASELINE), rec.get("overrides")) if isinstance(rec, dict) else (None, None)
+    if not isinstance(base, str) or not isinstance(sets, dict) or not sets:
+        raise SpecError([("set", f"run.json's set record is not a variant and its overrides: {rec!r}")])
+    if (named := set_variant_name(base, sets)) != variant:
+        raise SpecError([("set", f"run.json's --set overrides name the folder {named!r}, not {variant!r}")])
+    return resolve(spec_file, profile, base, sets).content_hash()
+
+
 def why_stale(info: dict, spec_file: Any, profile: str, variant: str) -> str | None:
     """Why a run (its run.json `info`) no longer matches `spec_file`'s profile/variant, or None."""
     try:
-        want = resolve(spec_file, profile, variant).content_hash()
+        want = current_hash(info, spec_file, profile, variant)
     except SpecError as e:
         return "; ".join(m for _, m in e.errors)
     if info.get("spec_hash") != want:
