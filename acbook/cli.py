@@ -197,6 +197,7 @@ def _set_variant(variant: str, sets: dict) -> tuple[str, dict | None]:
 
 
 def cmd_config(a: argparse.Namespace) -> int:
+    from acbook.experiments.layout import seed_folder
     from acbook.experiments.runner import run_dir_for
 
     sf = _load(a.spec)
@@ -206,7 +207,7 @@ def cmd_config(a: argparse.Namespace) -> int:
     given = "".join(f" --set {shlex.quote(x)}" for x in a.set or [])
     print(f"# {a.spec} --profile {a.profile} --variant {a.variant}{given}")
     print(f"# spec hash {spec.content_hash()}; runs go to "
-          f"{run_dir_for(spec, a.profile, folder, 0, _results(a)).parent}/seed=<k>/")
+          f"{run_dir_for(spec, a.profile, folder, 0, _results(a)).parent}/{seed_folder('<k>')}/")
     print(spec.to_yaml(), end="")
     return 0
 
@@ -249,7 +250,9 @@ def _no_results(a: argparse.Namespace, spec_id: str, what: str, purpose: str) ->
     """Exit 1 with one line when ``<results>/<id>/<profile>/`` holds no run (the folder missing, or
     no run.json in it), naming the folder and the sweep that makes it, with the user's --results."""
     runs = Path(_results(a)) / spec_id / a.profile
-    if any(runs.glob("*/seed=*/run.json")):
+    from acbook.experiments.layout import SEED_GLOB
+
+    if any(runs.glob(f"*/{SEED_GLOB}/run.json")):
         return None
     why = "no such folder" if not runs.is_dir() else "no run.json under it"
     where = f" --results {shlex.quote(str(a.results))}" if a.results is not None else ""

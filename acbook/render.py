@@ -36,6 +36,7 @@ import numpy as np  # noqa: E402
 
 from acbook.experiments import checkpoint, integrity  # noqa: E402
 from acbook.experiments.artifacts import DamagedFile, atomic_write, now, provenance, read_json, write_json  # noqa: E402
+from acbook.experiments.layout import RunPath  # noqa: E402
 
 NEEDS = "headless rendering needs EGL (Debian: libegl1 and libgl1) and MUJOCO_GL=egl set before mujoco is imported"
 
@@ -358,7 +359,7 @@ def render_run(run_dir: str | Path, *, frames: int = 8, size: tuple[int, int] = 
     if ep.distance is not None:
         episode["distance"] = ep.distance
     record = {
-        "run": "/".join(run_dir.parts[-4:]), "spec_hash": info["spec_hash"], "env_steps": info["env_steps"],
+        "run": RunPath.parse(run_dir).name, "spec_hash": info["spec_hash"], "env_steps": info["env_steps"],
         **acted, "env_id": ep.env_id, "episode": episode,
         "frames": {"size": [int(ep.frames[0].shape[1]), int(ep.frames[0].shape[0])], "every": ep.every,
                    "count": len(ep.frames), "strip": shown, "clip_stride": stride, "clip_ms_per_frame": ms},

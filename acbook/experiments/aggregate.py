@@ -14,7 +14,8 @@ from typing import Callable
 import numpy as np
 
 from acbook.experiments import integrity
-from acbook.experiments.artifacts import RUN_DIR_RE, read_csv, read_json
+from acbook.experiments.artifacts import read_csv, read_json
+from acbook.experiments.layout import RunPath, seed_of
 from acbook.paths import results_dir
 
 
@@ -83,8 +84,8 @@ def load_runs(spec_id: str, profile: str, results: str | Path | None = None, fin
     out: dict = {}
     for vdir in sorted(p for p in base.iterdir() if p.is_dir() and p.name != "report") if base.exists() else []:
         for sdir in sorted(vdir.iterdir()):
-            m = RUN_DIR_RE.match(sdir.name)
-            if not m or not (sdir / "run.json").exists():
+            seed = seed_of(sdir.name)
+            if seed is None or not (sdir / "run.json").exists():
                 continue
             run = read_json(sdir / "run.json")
             if finished_only and run.get("status") != "finished":
@@ -93,7 +94,7 @@ def load_runs(spec_id: str, profile: str, results: str | Path | None = None, fin
                 integrity.verify(sdir, run)
             logs = {k: read_csv(sdir / f"{k}.csv") if (sdir / f"{k}.csv").exists() else []
                     for k in ("evals", "episodes", "updates")}
-            out.setdefault(vdir.name, {})[int(m.group(1))] = {"run": run, **logs}
+            out.setdefault(vdir.name, {})[seed] = {"run": run, **logs}
     return out
 
 
@@ -115,7 +116,7 @@ def wall_clock(run: dict) -> tuple[np.ndarray, np.ndarray]:
     would silently drop that window's seconds and shift every later point). See specs/README.md.
     """
     info = run.get("run", {})
-    where = "{}/{}/{}/seed={}/updates.csv".format(*(info.get(k, "?") for k in ("spec_id", "profile", "variant", "seed")))
+    where = RunPath(*(info.get(k, "?") for k in ("spec_id", "profile", "variant", "seed")), root=Path()).name + "/updates.csv"
     rows = run.get("updates") or []
     if not rows:
         raise ValueError(f"{where}: no rows, so no wall-clock times")

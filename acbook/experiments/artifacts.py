@@ -1,9 +1,10 @@
 """Result artifacts: atomic writes, run.json provenance, CSV logs.
 
-A run directory `results/<spec-id>/<profile>/<variant>/seed=<k>/` holds `spec.yaml` (the
-resolved spec), `run.json` (status and provenance), `episodes.csv`, `evals.csv`,
-`updates.csv`, `ckpt/` (checkpoints, never committed) and, once `acbook render` drew the final
-policy, `render/` (see :mod:`acbook.render`). See specs/README.md.
+A run directory `results/<spec-id>/<profile>/<variant>/seed=<k>/` (its path:
+:mod:`acbook.experiments.layout`) holds `spec.yaml` (the resolved spec), `run.json` (status and
+provenance), `episodes.csv`, `evals.csv`, `updates.csv`, `ckpt/` (checkpoints, never committed)
+and, once `acbook render` drew the final policy, `render/` (see :mod:`acbook.render`). See
+specs/README.md.
 """
 
 from __future__ import annotations
@@ -18,14 +19,12 @@ import json
 import os
 import shutil
 import platform
-import re
 import subprocess
 import tempfile
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-RUN_DIR_RE = re.compile(r"^seed=(\d+)$")
 PACKAGES = ("torch", "numpy", "gymnasium", "mujoco", "pydantic")
 TMP_SUFFIX = ".tmp"
 # Paths whose changes make a run's code `dirty` (tracked edits and untracked files alike).

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from acbook.experiments.aggregate import load_runs
+from acbook.experiments.layout import RunPath, seed_folder
 from acbook.experiments.runner import run_seed
 from acbook.experiments.spec import BASELINE, PROFILES, SpecFile, load_spec, resolve
 from acbook.experiments.sweep import sweep
@@ -110,7 +111,7 @@ def evidence(spec: str | Path, profile: str, variants: list[str] | None = None) 
     missing = [(v, s) for v in names for s in resolve(sf, profile, v).seeds if s not in runs.get(v, {})]
     if missing:
         where = results / sf.id / profile
-        listed = ", ".join(f"{v}/seed={s}" for v, s in missing)
+        listed = ", ".join(f"{v}/{seed_folder(s)}" for v, s in missing)
         only = f" --variant {' '.join(dict.fromkeys(v for v, _ in missing))}" if variants else ""
         raise MissingResults(f"{where}/ lacks finished runs: {listed}; run `acbook sweep specs/{path.name} "
                              f"--profile {profile}{only}` (it resumes where they stopped)")
@@ -141,7 +142,7 @@ def evidence_so_far(spec: str | Path, profile: str = "full", variants: list[str]
         seeds = list(dict.fromkeys([*s.seeds, *sorted(have)]))
         progress[v] = [SeedProgress(v, k, have[k]["run"].get("status", "?") if k in have else "not started",
                                     logged_steps(have[k]) if k in have else 0, int(s.train.total_steps),
-                                    results / sf.id / profile / v / f"seed={k}") for k in seeds]
+                                    RunPath(sf.id, profile, v, k, results).dir) for k in seeds]
         if not have:
             empty.append(v)
     if empty:

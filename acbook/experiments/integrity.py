@@ -12,6 +12,7 @@ import hashlib
 from pathlib import Path
 
 from acbook.experiments.artifacts import DamagedFile, read_json
+from acbook.experiments.layout import RunPath
 
 RESULT_FILES = ("spec.yaml", "episodes.csv", "evals.csv", "updates.csv", "policy.pt")   # acbook.policy.FILE
 RENDER_DIR, RENDER_INFO = "render", "render.json"   # acbook.render's folder in a run dir
@@ -102,6 +103,5 @@ def render_damage(run_dir: str | Path, info: dict) -> str | None:
 
 def render_command(run_dir: str | Path, command: str = "render") -> str:
     """The `acbook` command line for the run in ``results/<id>/<profile>/<variant>/seed=<k>``."""
-    spec_id, profile, variant, seed = Path(run_dir).parts[-4:]
-    return (f"acbook {command} specs/{spec_id}.yaml --profile {profile} --variant {variant} "
-            f"--seed {seed.removeprefix('seed=')}")
+    run = RunPath.parse(run_dir)
+    return f"acbook {command} specs/{run.spec}.yaml --profile {run.profile} --variant {run.variant} --seed {run.seed}"

@@ -28,6 +28,7 @@ import tempfile
 from pathlib import Path
 
 from acbook.experiments.aggregate import load_runs
+from acbook.experiments.layout import SEED_GLOB, RunPath
 from acbook.experiments.spec import SpecError, load_spec, resolve
 from acbook.experiments.staleness import why_stale
 from acbook.paths import checkout_root, from_root, repo_root, results_dir
@@ -63,7 +64,7 @@ def stale_runs(spec_file, profile: str, results: str | Path) -> list[tuple[str, 
         for seed, r in sorted(seeds.items()):
             why = why_stale(r["run"], spec_file, profile, variant)
             if why:
-                out.append((str(Path(results) / spec_file.id / profile / variant / f"seed={seed}"), why))
+                out.append((str(RunPath(spec_file.id, profile, variant, seed, Path(results)).dir), why))
     return out
 
 
@@ -117,7 +118,7 @@ def report(spec_path: str | Path, profile: str = "short", results: str | Path | 
         raise SpecError([("report", f"no such file: {nb_path} (paths are relative to the project root)")],
                         sf.source)
     runs = results / sf.id / profile
-    if not any(runs.glob("*/seed=*/run.json")):
+    if not any(runs.glob(f"*/{SEED_GLOB}/run.json")):
         raise SpecError([("profile", f"no results under {runs}/; run `acbook sweep {spec_path} --profile {profile}` first")],
                         sf.source)
     stale = stale_runs(sf, profile, results)

@@ -30,6 +30,7 @@ from typing import Any
 from acbook import policy
 from acbook.experiments import checkpoint, handoff, integrity, signals, warm
 from acbook.experiments.algos import ALGORITHMS, class_path, learner_class
+from acbook.experiments.layout import RunPath
 from acbook.experiments.artifacts import (CsvLog, DamagedFile, ResultsWriteError, atomic_write_text,
                                           clean_temp_files, device_info, now, provenance, read_json, write_json)
 from acbook.experiments.spec import Spec
@@ -56,8 +57,13 @@ class RunResult:
     nonfinite: bool = False          # failed on a non-finite loss: an unchanged rerun fails the same way
 
 
+def run_path(spec: Spec, profile: str, variant: str, seed: int, results: str | Path | None = None) -> RunPath:
+    """Where a seed of `spec` runs (default results root: the project's)."""
+    return RunPath(spec.id, profile, variant, seed, Path(results if results is not None else results_dir()))
+
+
 def run_dir_for(spec: Spec, profile: str, variant: str, seed: int, results: str | Path | None = None) -> Path:
-    return Path(results if results is not None else results_dir()) / spec.id / profile / variant / f"seed={seed}"
+    return run_path(spec, profile, variant, seed, results).dir
 
 
 def learner_id(spec: Spec, learner: str | None = None) -> str:
@@ -369,7 +375,7 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
                 info["warm_start"] = warm.apply(lrn, spec, run_dir, seed)
                 put(info)
         result = _loop(lrn, spec, state, logs, ckpt_dir, spec_hash, progress,
-                       desc=f"{spec.id}/{profile}/{variant}/seed={seed}", stop_at=stop_at, place=place)
+                       desc=RunPath.parse(run_dir).name, stop_at=stop_at, place=place)
         result.resumed_from = ckpt["updates"] if ckpt is not None else None
         if result.status == "finished" and hasattr(lrn, "policy_state"):   # the trained policy on its own
             policy.save(run_dir / policy.FILE, lrn)

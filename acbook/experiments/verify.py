@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from acbook.experiments import integrity
-from acbook.experiments.artifacts import RUN_DIR_RE, _read_raw, read_csv, read_json
+from acbook.experiments.artifacts import _read_raw, read_csv, read_json
+from acbook.experiments.layout import SEED_GLOB, RunPath, seed_of
 from acbook.experiments.runner import run_seed
 from acbook.experiments.spec import SpecFile, resolve
 from acbook.experiments.staleness import why_stale
@@ -49,10 +50,10 @@ def committed_seeds(spec_file: SpecFile, profile: str, results: Path) -> list[tu
     out = []
     for variant in spec_file.variant_names():
         seeds = []
-        for d in (base / variant).glob("seed=*"):
-            m = RUN_DIR_RE.match(d.name)
-            if m and (d / "run.json").is_file() and read_json(d / "run.json").get("status") == "finished":
-                seeds.append(int(m.group(1)))
+        for d in (base / variant).glob(SEED_GLOB):
+            seed = seed_of(d.name)
+            if seed is not None and (d / "run.json").is_file() and read_json(d / "run.json").get("status") == "finished":
+                seeds.append(seed)
         out += [(variant, s) for s in sorted(seeds)]
     return out
 
@@ -154,7 +155,7 @@ def exact_until(committed: Path, info: dict, spec) -> int | None:
 
 def verify_seed(spec_file: SpecFile, profile: str, variant: str, seed: int, results: Path,
                 scratch: Path, max_steps: int | None = None) -> Verdict:
-    committed = results / spec_file.id / profile / variant / f"seed={seed}"
+    committed = RunPath(spec_file.id, profile, variant, seed, results).dir
     info = read_json(committed / "run.json")
     why = integrity.damage(committed, info) or why_stale(info, spec_file, profile, variant)
     if why:
@@ -224,7 +225,7 @@ def _copy_warm_source(committed: Path, spec, seed: int, scratch: Path) -> str | 
         return (f"it starts from {src}, whose final checkpoint is not on disk (checkpoints stay out of "
                 f"git); rebuild it with `acbook run specs/{spec.train.warm_start.spec}.yaml --profile "
                 f"{spec.train.warm_start.profile} --seed {seed}`")
-    dest = scratch / src.relative_to(committed.parents[3])
+    dest = RunPath.parse(src).at(scratch).dir
     if not dest.exists():
         shutil.copytree(src, dest, ignore=shutil.ignore_patterns("lock"))
     return None

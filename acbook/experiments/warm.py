@@ -13,6 +13,7 @@ from pathlib import Path
 
 from acbook.experiments import checkpoint, integrity
 from acbook.experiments.artifacts import DamagedFile, read_json
+from acbook.experiments.layout import RunPath
 
 __all__ = ["source_dir", "apply"]
 
@@ -26,8 +27,8 @@ def source_dir(run_dir: Path, spec, seed: int) -> Path:
 
     WarmStartError if it does not resolve (symbolic links followed) inside that results root:
     checked before anything there is opened."""
-    ws, root = spec.train.warm_start, run_dir.parents[3]
-    src = root / ws.spec / ws.profile / ws.variant / f"seed={seed}"
+    ws, root = spec.train.warm_start, RunPath.parse(run_dir).root
+    src = RunPath(ws.spec, ws.profile, ws.variant, seed, root).dir
     if not src.resolve().is_relative_to(root.resolve()):
         raise WarmStartError(f"train.warm_start: {src} resolves to {src.resolve()}, outside the results root "
                              f"{root.resolve()}; a warm start reads only runs of its own results root")
@@ -55,6 +56,6 @@ def apply(learner, spec, run_dir: Path, seed: int) -> dict:
         raise DamagedFile(f"{src / 'ckpt' / checkpoint.LAST} is not the run's final checkpoint")
     with checkpoint.unpickling(src / "ckpt" / checkpoint.LAST):
         learner.warm_start(state["learner"], list(ws.keep))
-    return {"run": f"{ws.spec}/{ws.profile}/{ws.variant}/seed={seed}", "spec_hash": info["spec_hash"],
+    return {"run": RunPath.parse(src).name, "spec_hash": info["spec_hash"],
             "env_steps": info["env_steps"], "checkpoint_sha256": integrity.sha256(src / "ckpt" / checkpoint.LAST),
             "keep": list(ws.keep)}
