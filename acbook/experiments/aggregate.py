@@ -76,7 +76,8 @@ def probability_of_improvement_ci(x: np.ndarray, y: np.ndarray, reps: int = 2000
 # Loading results
 
 def load_runs(spec_id: str, profile: str, results: str | Path | None = None, finished_only: bool = True) -> dict:
-    """{variant: {seed: {"run": run.json, "evals": rows, "episodes": rows, "updates": rows}}}.
+    """{variant: {seed: {"run": run.json, "evals": rows, "episodes": rows, "updates": rows,
+    "probes": rows}}} (``probes``: a learner's own CSV, SAC's critic probes; [] without one).
 
     Each finished seed's files are checked against the checksums in its run.json first: a
     damaged one raises DamagedFile naming the file (default results: the project's)."""
@@ -93,7 +94,7 @@ def load_runs(spec_id: str, profile: str, results: str | Path | None = None, fin
             if run.get("status") == "finished":
                 integrity.verify(sdir, run)
             logs = {k: read_csv(sdir / f"{k}.csv") if (sdir / f"{k}.csv").exists() else []
-                    for k in ("evals", "episodes", "updates")}
+                    for k in ("evals", "episodes", "updates", "probes")}
             out.setdefault(vdir.name, {})[seed] = {"run": run, **logs}
     return out
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from acbook.experiments.artifacts import DamagedFile, read_json
 from acbook.experiments.layout import RunPath
 
-RESULT_FILES = ("spec.yaml", "episodes.csv", "evals.csv", "updates.csv", "policy.pt")   # acbook.policy.FILE
+RESULT_FILES = ("spec.yaml", "episodes.csv", "evals.csv", "updates.csv", "probes.csv", "policy.pt")   # acbook.policy.FILE
 RENDER_DIR, RENDER_INFO = "render", "render.json"   # acbook.render's folder in a run dir
 FORMAT = 2   # run.json format: 2 records `checksums` and the learner by its registered name
 

@@ -5,7 +5,9 @@ The learner contract (chapter 8; `acbook.learners.base` holds it as a Protocol):
 `pop_episodes() -> list[dict]`, `evaluate(episodes, deterministic) -> list[float]`,
 `state_dict()` (small state only: it must not deep-copy large buffers), `load_state_dict(d)`,
 `close()`, and optionally `arrays() -> dict[str, torch.Tensor]`: large preallocated tensors that
-the checkpoint saves each to its own file and restores in place (`acbook.experiments.checkpoint`).
+the checkpoint saves each to its own file and restores in place (`acbook.experiments.checkpoint`),
+and optionally a class attribute `LOGS` (names of extra CSVs) with `pop_logs() -> {name: [rows]}`,
+whose rows go to `<name>.csv` in the run dir after each update.
 `update()` raises FloatingPointError when a loss of that update is not finite.
 
 A run's identity is its spec hash and its learner: the registered `algo.name` when the registry's
@@ -78,8 +80,8 @@ def check_run_dir(run_dir: Path, spec: Spec, learner: str | None = None, force: 
                   approximate_resume: bool = False) -> str:
     """'new', 'finished', 'resume' or 'moved' (force: move the old dir aside first).
 
-    Refuses (RunConflict) a dir of a different spec or learner and an async or EnvPool run that
-    would have to resume, unless `approximate_resume` (then it resumes from fresh episodes and
+    Refuses (RunConflict) a dir of a different spec or learner and an EnvPool run that would have
+    to resume, unless `approximate_resume` (then it resumes from fresh episodes and
     run.json records it); refuses (DamagedFile) an unreadable run.json and a finished seed whose
     files changed.
     """
@@ -103,9 +105,9 @@ def check_run_dir(run_dir: Path, spec: Spec, learner: str | None = None, force: 
             raise DamagedFile(f"{why}; rerun that seed with --force, which moves the old directory aside")
     elif why is None and not approximate_resume and not exact_resume(spec) and \
             ((run_dir / CKPT).exists() or handoff.exists(run_dir)):
-        why = (f"is {_INEXACT[_env_kind(spec)]}; resume it from fresh episodes with `acbook run --approximate-resume` "
-               "(recorded in run.json), or use env.backend: gymnasium with "
-               "env.vectorization: sync; or start it over")
+        why = ("is an EnvPool run, which cannot resume exactly (EnvPool's env states cannot be saved); resume it "
+               "from fresh episodes with `acbook run --approximate-resume` (recorded in run.json), or use "
+               "env.backend: gymnasium with env.vectorization: sync; or start it over")
     if why:
         if not force:
             raise RunConflict(f"{run_dir} {why}; move it away or use --force (which moves it aside, never deletes it)")
@@ -113,21 +115,10 @@ def check_run_dir(run_dir: Path, spec: Spec, learner: str | None = None, force: 
     return "finished" if info.get("status") == "finished" else "resume"
 
 
-_INEXACT = {
-    "async": "an async run, which cannot resume exactly (its env states live in worker processes and are "
-             "not checkpointed)",
-    "envpool": "an EnvPool run, which cannot resume exactly (EnvPool's env states cannot be saved)",
-}
-
-
-def _env_kind(spec: Spec) -> str:
-    return "envpool" if spec.env.backend == "envpool" else spec.env.vectorization
-
-
 def exact_resume(spec: Spec) -> bool:
-    """Whether a run of `spec` resumes bit-exactly: gymnasium's sync envs are pickled whole; async
-    and EnvPool envs keep only their normalization statistics (see specs/README.md)."""
-    return _env_kind(spec) == "sync"
+    """Whether a run of `spec` resumes bit-exactly: gymnasium's sync envs are pickled whole;
+    EnvPool's keep only their normalization statistics (see specs/README.md)."""
+    return spec.env.backend == "gymnasium"
 
 
 def _identity_mismatch(info: dict, spec: Spec, learner: str) -> str | None:
@@ -256,7 +247,7 @@ def run_seed(spec: Spec, seed: int, *, profile: str, variant: str = "baseline",
     Skips a finished seed whose files match their checksums. A run dir of a different spec or
     learner, or a damaged one, is refused (force=True moves it aside to `seed=<k>.old-<time>`).
     A FloatingPointError from the learner ends the run with status failed, the last good
-    checkpoint kept. `approximate_resume`: resume an async or EnvPool run from its checkpoint with
+    checkpoint kept. `approximate_resume`: resume an EnvPool run from its checkpoint with
     fresh episodes (networks, optimizer, normalizer statistics and RNG restored; run.json records
     it). `learner` overrides the registry ("module:Class"). `threads`: torch threads
     (default ``train.threads``). `stop_at`: end the run as interrupted (checkpoint kept) after the
@@ -314,7 +305,7 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
     ckpt_dir = run_dir / "ckpt"
     for folder in (run_dir, ckpt_dir):   # half-written temp files of a killed write
         clean_temp_files(folder)
-    logs = {k: CsvLog(run_dir / f"{k}.csv") for k in LOGS}
+    logs = {k: CsvLog(run_dir / f"{k}.csv") for k in LOGS + tuple(getattr(cls, "LOGS", ()))}
     rj_path = run_dir / "run.json"
     info = read_json(rj_path) if rj_path.exists() else {}
     ckpt = checkpoint.load(ckpt_dir)
@@ -455,6 +446,8 @@ def _loop(lrn, spec: Spec, state, logs, ckpt_dir, spec_hash, progress, desc, sto
             if place is not None:
                 place.check()   # before this update's rows are written
             state["window"].append({k: float(v) for k, v in metrics.items()})
+            for name, rows in (lrn.pop_logs() if hasattr(lrn, "pop_logs") else {}).items():
+                logs[name].append(rows)   # a learner's own CSVs (its LOGS), e.g. SAC's probes
             episodes = lrn.pop_episodes()
             if episodes:
                 logs["episodes"].append({"env_step": int(e["env_step"]), "return": float(e["return"]),

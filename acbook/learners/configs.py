@@ -88,6 +88,7 @@ class SACConfig(Config):
     utd: PosFloat = 1.0                      # gradient steps per env step
     twin: Bool = True                        # target and actor use min(Q1, Q2); False: Q1 alone
     hidden_dtype: Literal["float32", "bfloat16"] = "float32"  # the hidden layers' matmuls (bfloat16: AMX)
+    probe_every: NonNegInt = 0               # env steps between critic-bias probes (0: none; probes.csv)
 
     def problems(self, env: EnvConfig, total_steps: int | None = None) -> Problems:
         """A minibatch the buffer can hold, learning that starts within the budget (when it is

@@ -17,6 +17,11 @@ One :meth:`SAC.update` is one step of every env and its share of gradient steps:
 Metrics of ``update`` (means over its gradient steps; absent before learning starts):
 ``critic_loss`` (sum of the two critics' MSE), ``actor_loss``, ``q`` (mean min-Q of the actor's
 actions), ``entropy`` (−mean log π), ``alpha``, and ``buffer`` (valid transitions stored).
+
+With ``probe_every: N`` (0: off) the learner also measures its critics' bias every N env steps
+once learning has started (:func:`q_probe`): one row of ``probes.csv`` per probe, through the
+runner's extra-log hook (``LOGS``, :meth:`SAC.pop_logs`). The probe has its own envs and
+generator, so the training run is the same with it or without it.
 """
 
 from __future__ import annotations
@@ -25,15 +30,19 @@ import copy
 
 import torch
 
+from acbook import envs as _envs
 from acbook.buffers import ReplayBuffer
 from acbook.learners.base import LearnerBase
 from acbook.learners.configs import SACConfig
 from acbook.learners.optim import clipped_step
-from acbook.learners.rng import seeded
+from acbook.learners.rng import derived_seed, generator, seeded
 from acbook.nets import Polyak, SquashedGaussianActor, TwinQ
 from acbook.returns import soft_td_target
 
-__all__ = ["SAC", "SACConfig"]
+__all__ = ["SAC", "SACConfig", "q_probe"]
+
+PROBE_STATES = 24    # fixed start states of each critic probe (q_probe)
+PROBE_HORIZON = 600  # steps of each probe rollout (γ^600 ≈ 0.0024 at γ = 0.99)
 
 
 def adam(params, lr: float) -> torch.optim.Adam:
@@ -79,6 +88,44 @@ class Temperature:
             self.opt.load_state_dict(d["opt"])
 
 
+@torch.no_grad()
+def q_probe(sac: "SAC") -> dict[str, float]:
+    """The critics against Monte Carlo soft returns, at a fixed batch of states. See chapter 10.
+
+    ``PROBE_STATES`` fresh envs are reset with seeds that depend on nothing else (the same states
+    at every probe of every run); at each state s the current actor samples a, the critics give
+    Q1(s, a) and Q2(s, a), and the env plays a and then the actor, with no time limit before
+    ``PROBE_HORIZON`` steps, for the discounted soft return
+    G = r_0 + Σ_{k≥1} γ^k (r_k − α log π(a_k|s_k)) (an episode that terminates adds nothing after).
+    Observation statistics are the training env's, frozen; rewards are raw. The actions come from a
+    generator of (seed, env step), not the learner's. Returns the means over the states of Q1, Q2,
+    min(Q1, Q2) and G, with the env step and α.
+    """
+    a, m = sac.config, PROBE_STATES
+    env = _envs.make_vector_env(sac.env_config.model_copy(update={"max_episode_steps": PROBE_HORIZON}), 0,
+                                num_envs=m, vectorization="sync", normalize_reward=False)
+    _envs.copy_obs_normalization(sac.loop.env, env, freeze=True)
+    gen = generator(derived_seed(sac.seed, 2, sac.env_steps), sac.device)
+    alpha = float(sac.temperature.alpha)
+    o, _ = env.reset(seed=10_000)  # sub-env i: seed 10 000 + i
+    obs = torch.as_tensor(o, dtype=torch.float32, device=sac.device)
+    act = sac.actor(obs).sample(gen)
+    q = sac.critic(obs, act)  # [2, M]
+    G, alive = torch.zeros(m, dtype=torch.float64), torch.ones(m, dtype=torch.bool)
+    for k in range(PROBE_HORIZON):
+        o, r, te, tr, _ = env.step(sac.loop.env_action(act))
+        G += alive * a.gamma ** k * torch.as_tensor(r, dtype=torch.float64)
+        alive &= ~torch.as_tensor(te | tr)
+        if not alive.any():
+            break
+        act, logp = sac.actor(torch.as_tensor(o, dtype=torch.float32, device=sac.device)).rsample_and_log_prob(gen)
+        G -= alive * a.gamma ** (k + 1) * alpha * logp.double().cpu()
+    env.close()
+    q = q.double().cpu()
+    return {"env_step": sac.env_steps, "q1": q[0].mean().item(), "q2": q[1].mean().item(),
+            "q_min": q.min(0).values.mean().item(), "soft_return": G.mean().item(), "alpha": alpha}
+
+
 class SAC(LearnerBase):
     """Chapter 10's SAC learner (the runner's contract: :class:`acbook.learners.base.Learner`).
 
@@ -87,6 +134,7 @@ class SAC(LearnerBase):
 
     Config = SACConfig
     FINITE = ("critic_loss", "actor_loss")
+    LOGS = ("probes",)   # the runner's extra CSVs: rows from pop_logs()
 
     def __init__(self, config: SACConfig, seed: int, **setup):
         super().__init__(config, seed, **setup)
@@ -109,6 +157,7 @@ class SAC(LearnerBase):
         self.low = torch.as_tensor(space.low, device=dev)
         self.high = torch.as_tensor(space.high, device=dev)
         self._debt = 0.0  # gradient steps owed (utd × env steps, carried when not an integer)
+        self._probes: list[dict] = []  # q_probe rows not yet popped
 
     def update(self) -> dict[str, float]:
         """One step of every env, stored in the buffer, then its gradient steps. See chapter 10."""
@@ -129,6 +178,9 @@ class SAC(LearnerBase):
         while self._debt >= 1.0:
             stats.append(self.gradient_step())
             self._debt -= 1.0
+        n = a.probe_every
+        if n and self.env_steps // n > (self.env_steps - self.loop.num_envs) // n:
+            self._probes.append(q_probe(self))
         return self.checked({**mean_metrics(stats), "buffer": float(len(self.buffer))})
 
     def gradient_step(self) -> dict[str, torch.Tensor]:
@@ -151,6 +203,11 @@ class SAC(LearnerBase):
         self.polyak.step(a.tau)
         return {"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach(), "q": q.detach().mean(),
                 "entropy": -logp.detach().mean(), "alpha": alpha}
+
+    def pop_logs(self) -> dict[str, list[dict]]:
+        """Rows for the runner's extra CSVs since the last call: ``{"probes": [q_probe rows]}``."""
+        rows, self._probes = self._probes, []
+        return {"probes": rows}
 
     def replay(self, actions: torch.Tensor | None) -> None:
         """Step the fresh env with the actions a run took ([T, num_envs, act_dim]) and store each
