@@ -2,6 +2,7 @@
 
 import inspect
 import numbers
+import re
 from pathlib import Path
 
 
@@ -41,19 +42,37 @@ def num(x, spec: str = "") -> str:
     return text.replace("-", MINUS)
 
 
+_SIGN = re.compile(r"(?<![\w.\-])-(\d[\d,]*(?:\.\d*)?|\.\d+)")   # a number's sign and its digits
+_VERBATIM = re.compile(r"(`[^`]*`|\$[^$]*\$)")      # code and math: left alone
+
+
+def minus(text: str) -> str:
+    """``text`` with each hyphen-minus that is a number's sign ("-0.5", "[-2, 3]") written as a
+    true minus, and dropped from a zero ("-0.00"); a hyphen inside a word or between digits ("set-a", "1-2", "1e-4") and anything
+    in backticks (code) or dollars (math, which typesets its own minus) stay as they are. For text
+    built elsewhere; format a number with :func:`num`."""
+    parts = _VERBATIM.split(str(text))
+    return "".join(part if i % 2 else _SIGN.sub(_signed, part) for i, part in enumerate(parts))
+
+
+def _signed(m: re.Match) -> str:
+    return m[1] if _rounds_to_zero(m[1]) else MINUS + m[1]
+
+
 def _rounds_to_zero(text: str) -> bool:
     digits = text.split("e")[0].split("E")[0]
     return not any(ch in "123456789" for ch in digits)
 
 
 def _cell(x) -> str:
-    return str(x).replace("|", "\\|").replace("\n", " ")
+    return minus(str(x)).replace("|", "\\|").replace("\n", " ")
 
 
 def table(header, rows):
     """A Markdown table (the book parses Markdown outputs as MyST, so it gets the theme's table style).
 
-    ``header`` is a list of column names, ``rows`` a list of rows of already formatted cells.
+    ``header`` is a list of column names, ``rows`` a list of rows of already formatted cells; a
+    number's sign in a cell is shown as a true minus (:func:`minus`).
     """
     from IPython.display import Markdown
 

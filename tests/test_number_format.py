@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from acbook.display import MINUS, num
+from acbook.display import MINUS, minus, num
 
 
 @pytest.mark.parametrize("x, spec", [(-0.5, ".2f"), (-17.0, ".1f"), (-1234.5, ",.1f"), (-3, "d"),
@@ -33,3 +33,26 @@ def test_numpy_and_torch_scalars_format_like_floats():
 def test_a_non_number_is_refused_in_one_line(bad):
     with pytest.raises(TypeError, match="num: expected a real number"):
         num(bad, ".2f")
+
+
+@pytest.mark.parametrize("text, want", [
+    ("-0.5", MINUS + "0.5"),
+    ("[-2, 3, -4.5]", f"[{MINUS}2, 3, {MINUS}4.5]"),
+    ("lecture -3.2 ± 0.02, computed -3.207", f"lecture {MINUS}3.2 ± 0.02, computed {MINUS}3.207"),
+    ("-0.00 ± 0.01", "0.00 ± 0.01"),                       # a zero has no sign
+    ("set-algo_lr-1e-4, 1-2, --set", "set-algo_lr-1e-4, 1-2, --set"),   # hyphens, not signs
+    ("`x = -1` and $-1$ stay, -1 does not", f"`x = -1` and $-1$ stay, {MINUS}1 does not"),
+])
+def test_minus_rewrites_the_signs_of_numbers_only(text, want):
+    assert minus(text) == want
+
+
+def test_a_table_shows_a_true_minus_and_the_appendix_too():
+    from acbook.display import every_number, table
+
+    md = table(["x", "y"], [["-1.5", "`-1`"]]).data
+    assert md.splitlines()[2] == f"| {MINUS}1.5 | `-1` |"
+    claim = {"label": "A(center, left)", "source": "lecture", "expected": "-2", "tol": "1e-09",
+             "computed": "-2", "status": "✓"}
+    page = every_number([{"chapter": "01", "title": "Recap", "claims": [claim]}]).data
+    assert f"lecture {MINUS}2 ± 1e-09 | {MINUS}2 |" in page and "-2" not in page
