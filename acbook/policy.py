@@ -23,7 +23,7 @@ import torch
 
 from acbook import envs as _envs
 
-__all__ = ["Policy", "Walk", "clipped_share", "load", "policy_state", "save", "walk", "FILE"]
+__all__ = ["Policy", "Walk", "clipped_share", "from_checkpoint", "load", "policy_state", "save", "walk", "FILE"]
 
 FILE = "policy.pt"
 FORMAT = 1
@@ -102,8 +102,6 @@ def save(path: str | Path, learner) -> None:
 
 def load(path: str | Path) -> Policy:
     """The :class:`Policy` in a policy file (``weights_only``: nothing but tensors and plain values)."""
-    from acbook.nets import ActorCriticNet, SquashedGaussianActor
-
     path = Path(path)
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
@@ -113,6 +111,44 @@ def load(path: str | Path) -> Policy:
         raise ValueError(f"{path} is not a policy file ({type(e).__name__}: {str(e).splitlines()[0][:200]})") from None
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         raise ValueError(f"{path} is not an acbook policy file of format {FORMAT}")
+    return _from_blob(blob, str(path))
+
+
+def from_checkpoint(state: dict, spec) -> Policy:
+    """The policy inside a run's checkpoint ``state`` (as ``acbook.experiments.checkpoint.load``
+    returns it; ``spec``: the run's resolved spec), for a seed that has not finished yet: the
+    :class:`Policy` its policy file would hold at that update. See chapter 11."""
+    learner = state["learner"]
+    probe = gym.make(spec.env.id)   # the spaces only
+    obs_dim, space = int(np.prod(probe.observation_space.shape)), probe.action_space
+    probe.close()
+    net = spec.network
+    if "net" in learner:       # A2C, PPO: an ActorCriticNet (its critic is not needed to act)
+        kind, params = "actor_critic_net", learner["net"]
+        network = {"hidden": list(net.hidden), "activation": net.activation, "shared": bool(net.shared)}
+    elif "actor" in learner:   # SAC
+        kind, params = "squashed_gaussian", learner["actor"]
+        network = {"hidden": list(net.hidden), "activation": net.activation,
+                   "hidden_dtype": getattr(spec.algo, "hidden_dtype", "float32")}
+    else:
+        raise ValueError(f"checkpoint: no actor in its learner state (keys {sorted(learner)})")
+    rms = ((learner.get("loop") or {}).get("env") or {}).get("obs_rms")
+    if rms is None and spec.env.normalize_obs:
+        raise ValueError(f"checkpoint of {spec.env.id}: its observation statistics are inside a pickled env "
+                         "snapshot, which is not read here; the seed's policy file has them")
+    obs_rms = None if rms is None else {"mean": torch.as_tensor(rms.mean), "var": torch.as_tensor(rms.var),
+                                        "count": float(rms.count)}
+    action = ({"n": int(space.n)} if isinstance(space, gym.spaces.Discrete) else
+              {"low": torch.as_tensor(space.low), "high": torch.as_tensor(space.high)})
+    blob = {"kind": kind, "network": network, "params": params, "obs_dim": obs_dim, "action": action,
+            "env": spec.env.model_dump(), "obs_rms": obs_rms}
+    return _from_blob(blob, f"checkpoint of {spec.env.id}")
+
+
+def _from_blob(blob: dict, where: str) -> Policy:
+    """The :class:`Policy` a policy file's dict describes (``where`` names it in errors)."""
+    from acbook.nets import ActorCriticNet, SquashedGaussianActor
+
     obs_space = gym.spaces.Box(-np.inf, np.inf, (blob["obs_dim"],), np.float32)
     act = blob["action"]
     space = (gym.spaces.Discrete(act["n"]) if "n" in act else
@@ -123,14 +159,14 @@ def load(path: str | Path) -> Policy:
                                shared=net["shared"])
         missing, unexpected = actor.load_state_dict(blob["params"], strict=False)
         if unexpected or any(not k.startswith(("critic.", "value_head.")) for k in missing):
-            raise ValueError(f"{path}: its parameters do not fit the network it describes "
+            raise ValueError(f"{where}: its parameters do not fit the network it describes "
                              f"(missing {missing}, unexpected {unexpected})")
     elif blob["kind"] == "squashed_gaussian":
         actor = SquashedGaussianActor(blob["obs_dim"], space, net["hidden"], activation=net["activation"],
                                       hidden_dtype={"float32": torch.float32, "bfloat16": torch.bfloat16}[net.get("hidden_dtype", "float32")])
         actor.load_state_dict(blob["params"])
     else:
-        raise ValueError(f"{path}: unknown policy kind {blob['kind']!r}")
+        raise ValueError(f"{where}: unknown policy kind {blob['kind']!r}")
     return Policy(actor.eval(), blob["kind"], blob["env"], blob["obs_rms"])
 
 
@@ -150,6 +186,7 @@ class Walk:
                 "distance": statistics.fmean(self.distance), "velocity": statistics.fmean(self.velocity)}
 
 
+@torch.no_grad()
 def clipped_share(policy: Policy, obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
     """The expected share of the components of an action *sampled* from π(·|s) that lie outside the
     box [low, high], averaged over the states ``obs``: what an env that clips its actions moves onto

@@ -96,6 +96,30 @@ def test_a_squashed_policy_never_leaves_its_box(tmp_path):
     assert ((draws >= box.low) & (draws <= box.high)).all()
 
 
+@pytest.mark.parametrize("cls, spec_name, updates", [(PPO, "ppo-humanoid", 1), (SAC, "sac-humanoid", 120)])
+def test_the_policy_in_a_checkpoint_acts_as_the_learner(cls, spec_name, updates):
+    spec = resolve(load_spec(f"specs/{spec_name}.yaml"), "smoke")
+    lrn = _trained(cls, spec_name, updates)     # ppo-humanoid: EnvPool, normalized observations
+    try:
+        p = policy.from_checkpoint({"learner": lrn.state_dict()}, spec)
+        obs = torch.randn(7, lrn.loop.obs.shape[-1])
+        assert torch.equal(torch.as_tensor(p.act(obs.numpy())), lrn.policy(obs).deterministic())
+        norm = policy._envs.find_wrapper(lrn.loop.env, gym.wrappers.vector.NormalizeObservation)
+        if spec.env.normalize_obs:
+            np.testing.assert_array_equal(p.obs_rms["mean"].numpy(), norm.obs_rms.mean)
+            assert p.obs_rms["count"] == norm.obs_rms.count
+        else:
+            assert p.obs_rms is None
+    finally:
+        lrn.close()
+
+
+def test_a_checkpoint_without_an_actor_is_named():
+    spec = resolve(load_spec("specs/sac-humanoid.yaml"), "smoke")
+    with pytest.raises(ValueError, match="no actor in its learner state"):
+        policy.from_checkpoint({"learner": {"critic": {}}}, spec)
+
+
 class _Payload:
     def __reduce__(self):
         return (open, ("PWNED", "w"))

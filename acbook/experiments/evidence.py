@@ -150,3 +150,22 @@ def evidence_so_far(spec: str | Path, profile: str = "full", variants: list[str]
                              f"`acbook run specs/{path.name} --profile {profile} --variant {empty[0]} --seed "
                              f"{resolve(sf, profile, empty[0]).seeds[0]}`")
     return Evidence(sf, profile, results, {v: runs[v] for v in names}, progress)
+
+
+def policy_so_far(e: Evidence, p: SeedProgress):
+    """(:class:`acbook.policy.Policy`, env steps, source) of one seed of ``e`` as it stands: a
+    finished seed's policy file, else the policy inside its committed resume checkpoint
+    (``acbook handoff``; checked against the run as a resume checks it); None when it has neither.
+    Read-only, like :func:`evidence_so_far`. See chapter 11."""
+    from acbook import policy
+    from acbook.experiments import handoff
+
+    if p.finished and (p.run_dir / policy.FILE).is_file():
+        return policy.load(p.run_dir / policy.FILE), p.env_steps, "policy file"
+    if not handoff.exists(p.run_dir):
+        return None
+    run = e.runs[p.variant][p.seed]
+    rows = {k: len(run[k]) for k in ("updates", "evals", "episodes")}
+    state = handoff.load(p.run_dir, run["run"]["spec_hash"], rows)
+    spec = resolve(e.spec_file, e.profile, p.variant)
+    return policy.from_checkpoint(state, spec), int(state["env_steps"]), "resume checkpoint"
