@@ -2,7 +2,8 @@
 
 Each page is served from localhost; any request elsewhere is refused and counted. At 1280 and
 390 px wide it asserts: the math is typeset (no raw ``\\(`` or ``\\[`` left in the visible text), no
-console errors, every image loads, nothing in the main column is wider than the column or cut off
+console errors, every image loads, the page never scrolls sideways, nothing in the main column is
+wider than the column or cut off
 (code and wide tables scroll inside their own box, keeping indentation and numbers whole, as a
 display equation does), and the page's notebook download link serves a notebook. In the light and
 the dark theme, at both widths, it asserts what a reader reads: every text run in the article is at
@@ -191,6 +192,7 @@ async () => {
     broken_images: [...document.images].filter(i => !i.naturalWidth).map(i => i.src),
     images: document.images.length,
     wide: wide.slice(0, 10), n_wide: wide.length, cut: cut.slice(0, 10), n_cut: cut.length,
+    page_width: document.documentElement.scrollWidth,
     marks: main.querySelectorAll('.acbook-claim').length,
     panels: main.querySelectorAll('details.acbook-checks').length,
     download: [...document.querySelectorAll('a[href$=".ipynb"]')].map(a => a.getAttribute('href')),
@@ -250,6 +252,8 @@ def test_every_page_reads_offline(site, server, browser):
                 if audit["raw_math"]:
                     problems.append(f"{where}: {audit['raw_math']} raw \\( or \\[ in the visible text")
                 problems += [f"{where}: image does not load: {u}" for u in audit["broken_images"]]
+                if audit["page_width"] > width:   # a wide figure or table scrolls in its own box, never the page
+                    problems.append(f"{where}: the page scrolls sideways ({audit['page_width']} px wide)")
                 problems += [f"{where}: wider than the column: {w}" for w in audit["wide"]]
                 problems += [f"{where}: cut off: {c}" for c in audit["cut"]]
                 problems += [f"{where}: numeric cell broken over lines: {c!r}" for c in audit["broken"]]
