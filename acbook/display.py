@@ -92,7 +92,7 @@ def every_number(ledgers):
     parts = []
     for led in ledgers:
         name = led.get("title") or ""
-        title = name if led["chapter"] == "00" else f"Chapter {int(led['chapter'])}" + (f": {name}" if name else "")
+        title = name if led["chapter"] == "00" else f"Chapter {led['chapter'].lstrip('0')}" + (f": {name}" if name else "")
         rows = [[c["label"], f"{c['source']} {c['expected']} ± {c['tol']}", c["computed"], c["status"]]
                 for c in led["claims"]]
         parts.append(f"## {title}\n\n{len(rows)} checks.\n\n"
