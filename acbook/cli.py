@@ -596,7 +596,7 @@ def _train_commands(sub) -> None:
     r.add_argument("--no-progress", action="store_true",
                    help="no progress bar (default: a bar when stderr is a terminal)")
     r.add_argument("--approximate-resume", action="store_true",
-                   help="resume an EnvPool or async run from its checkpoint with fresh episodes (networks, optimizer, "
+                   help="resume an EnvPool run from its checkpoint with fresh episodes (networks, optimizer, "
                         "normalizer statistics and RNG restored; recorded in run.json)")
 
     h = _command(sub, "handoff", "copy a run's latest checkpoint into <run dir>/handoff/, small enough for git",

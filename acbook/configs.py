@@ -73,7 +73,7 @@ class EnvConfig(Config):
 
     id: str                                  # a gymnasium id, e.g. CartPole-v1
     num_envs: PosInt = 8                     # parallel environments
-    vectorization: Literal["sync", "async"] = "sync"
+    vectorization: Literal["sync"] = "sync"  # gymnasium SyncVectorEnv: the envs step in turn, in this process
     normalize_obs: Bool = False              # gymnasium NormalizeObservation
     normalize_reward: Bool = False           # gymnasium NormalizeReward
     clip_obs: PosFloat | None = None         # normalized observations clipped to ±clip_obs

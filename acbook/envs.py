@@ -1,6 +1,6 @@
 """Vector environments for the learners (gymnasium 1.x, ``AutoresetMode.NEXT_STEP``). See chapter 8.
 
-Wrapper stack, inside out: ``SyncVectorEnv``/``AsyncVectorEnv`` of ``gymnasium.make(id,
+Wrapper stack, inside out: ``SyncVectorEnv`` of ``gymnasium.make(id,
 max_episode_steps=...)`` -> ``RecordEpisodeStatistics`` (so episode returns are in the raw reward)
 -> ``NormalizeObservation`` (then clipped to ±``env.clip_obs`` if set) -> ``NormalizeReward``
 (then clipped to ±``env.clip_reward`` if set, as CleanRL and SB3's VecNormalize do at 10). With NEXT_STEP autoreset the step after an
@@ -11,10 +11,7 @@ Snapshots (:func:`env_state` / :func:`restore_env_state`): a sync vector env is 
 wrappers and sub-environments included, so a resumed run continues bit-exactly (checked for
 classic control and MuJoCo). gymnasium's ``EzPickle`` would rebuild an env from its constructor
 arguments and lose the episode in progress, so the snapshot pickles its ``__dict__`` instead
-(MuJoCo's ``MjData`` pickles exactly). An async vector env lives in worker processes and cannot be
-pickled: its snapshot keeps only the normalization statistics, and restoring it resets the workers
-with a fresh seed, so episodes in progress are lost and the run is no longer bit-exact. A snapshot
-is unpickled with an allowlist (the registered env classes, the wrapper stack's classes, numpy and
+(MuJoCo's ``MjData`` pickles exactly). A snapshot is unpickled with an allowlist (the registered env classes, the wrapper stack's classes, numpy and
 MuJoCo state; :class:`UnsafeSnapshot` names anything else), so one from a results folder someone
 sent cannot run code.
 
@@ -22,8 +19,8 @@ EnvPool backend (``env.backend: envpool``, extra ``acbook[fast]``): :class:`EnvP
 the sub-envs (the evaluation envs too) in EnvPool's C++ threads (``env.threads``) under the same
 wrapper stack and the same NEXT_STEP autoreset (checked: the step after an episode end returns a
 reset observation with reward 0 and ignores its action). It lives in C++ and cannot be pickled:
-its snapshot is the async kind (normalization statistics only), so **resuming an EnvPool run is
-not bit-exact**. Compared with gymnasium's Humanoid-v5 (tests/test_envpool.py), the observation
+its snapshot keeps only the normalization statistics, and restoring it resets the envs with a fresh
+seed, so episodes in progress are lost and **resuming an EnvPool run is not bit-exact**. Compared with gymnasium's Humanoid-v5 (tests/test_envpool.py), the observation
 layout (348), the reward terms, the health rule, the zero-action episode length and the reset
 noise are the same, and these differ:
 
@@ -99,7 +96,6 @@ def quiet_mujoco() -> None:
 def _make_single(env_id: str, max_episode_steps: int | None, make_kwargs: dict | None = None) -> gym.Env:
     if not (isinstance(env_id, str) and env_id in gym.registry):   # "module:Env" would import module
         raise ValueError(f"env id {env_id!r} is not in gymnasium's registry")
-    quiet_mujoco()  # again here: async workers are separate processes
     kwargs = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
     return gym.make(env_id, **kwargs, **(make_kwargs or {}))
 
@@ -143,11 +139,8 @@ def make_vector_env(env_spec, seed: int, *, num_envs: int | None = None, vectori
     elif mode == "sync":
         env = gym.vector.SyncVectorEnv(
             [functools.partial(_make_single, env_spec.id, env_spec.max_episode_steps, make_kwargs) for _ in range(n)])
-    elif mode == "async":
-        env = gym.vector.AsyncVectorEnv(
-            [functools.partial(_make_single, env_spec.id, env_spec.max_episode_steps, make_kwargs) for _ in range(n)])
     else:
-        raise ValueError(f"env.vectorization: expected 'sync' or 'async', got {mode!r}")
+        raise ValueError(f"env.vectorization: expected 'sync', got {mode!r}")
     env = RecordEpisodeStatistics(env)
     if env_spec.normalize_obs if normalize_obs is None else normalize_obs:
         env = NormalizeObservation(env)
@@ -374,8 +367,8 @@ def _is_sync(env: gym.vector.VectorEnv) -> bool:
 
 
 def env_state(env: gym.vector.VectorEnv) -> dict:
-    """A snapshot of ``env``: the whole pickled stack if sync, else (async, EnvPool) its
-    normalization statistics."""
+    """A snapshot of ``env``: the whole pickled stack if sync, else (EnvPool) its normalization
+    statistics."""
     if _is_sync(env):
         buf = io.BytesIO()
         _EnvPickler(buf, protocol=pickle.HIGHEST_PROTOCOL).dump(env)
@@ -412,7 +405,7 @@ def restore_env_state(env: gym.vector.VectorEnv, state: dict, *, seed: int) -> t
     """Apply a snapshot of :func:`env_state`; returns ``(env, obs)``.
 
     ``"pickle"``: ``env`` is closed and replaced by the unpickled one, ``obs`` is None (the caller
-    restores its own copy of the current observation). ``"stats"`` (async, EnvPool): the statistics
+    restores its own copy of the current observation). ``"stats"`` (EnvPool): the statistics
     are copied in and ``env`` is reset with ``seed``; ``obs`` is the new first observation, and the
     run goes on from fresh episodes (not bit-exact).
     """

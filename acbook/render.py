@@ -6,7 +6,7 @@ no learner, no checkpoint, no replay buffer. An older seed without one is acted 
 rebuilt from the run's ``spec.yaml`` and its final checkpoint (``ckpt/last.pt``) on the CPU, from
 its small state only. Either way the episode runs as an evaluation does: a fresh env of the same
 wrapper stack, the training env's observation statistics frozen in, rewards not normalized, the
-deterministic action of π in every state; its return is the raw episode return. A run on EnvPool or async envs is replayed
+deterministic action of π in every state; its return is the raw episode return. A run on EnvPool envs is replayed
 in one sync copy of gymnasium's env of the same id (EnvPool's physics differs slightly: see
 :mod:`acbook.envs`). ``acbook render`` writes the pictures and ``render.json`` into
 ``<run dir>/render/``, small files committed beside the run's CSVs (checked by

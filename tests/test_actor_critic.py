@@ -316,21 +316,3 @@ def test_critic_kl_is_the_policy_change_of_a_hand_made_critic_step():
         p_new = torch.softmax(b.net.dist(obs).logits.double(), -1)
     ref = (p_old * (p_old.log() - p_new.log())).sum(-1)[mask].mean().item()
     assert ref > 1e-4 and m["critic_kl"] == pytest.approx(ref, rel=1e-3)
-
-
-def test_async_envs_run_and_resume_with_fresh_episodes():
-    spec = make_spec(env={"vectorization": "async", "normalize_obs": True}, num_envs=2)
-    a = ActorCritic(spec, 0)
-    try:
-        a.update()
-        state = a.state_dict()
-        assert state["loop"]["env"]["kind"] == "stats"  # worker processes cannot be pickled
-        b = ActorCritic(spec, 0)
-        try:
-            b.load_state_dict(state)
-            assert not b.loop.prev_done.any() and b.env_steps == a.env_steps
-            assert np.isfinite(b.update()["critic_loss"])
-        finally:
-            b.close()
-    finally:
-        a.close()

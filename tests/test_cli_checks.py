@@ -201,7 +201,6 @@ def test_verify_stops_at_the_first_resume_of_an_env_that_resumes_approximately(t
     info = {"resumed": [{"update": 7}, {"update": 9}]}
     envpool = NS(env=NS(backend="envpool", vectorization="sync"))
     assert exact_until(tmp_path, info, envpool) == 60          # the last row logged before update 7
-    assert exact_until(tmp_path, info, NS(env=NS(backend="gymnasium", vectorization="async"))) == 60
     assert exact_until(tmp_path, info, NS(env=NS(backend="gymnasium", vectorization="sync"))) is None
     assert exact_until(tmp_path, {}, envpool) is None          # never resumed: all of it
     sync = NS(env=NS(backend="gymnasium", vectorization="sync"))
@@ -230,8 +229,6 @@ def test_ray_tasks_ask_for_what_the_spec_needs():
     auto = smoke(dict(SPEC, train={**SPEC["train"], "device": "auto"}))
     assert task_resources(auto, cluster_gpus=0)["num_gpus"] == 0.0
     assert task_resources(auto, cluster_gpus=2)["num_gpus"] == 1.0
-    asyn = smoke(dict(SPEC, env={"id": "CartPole-v1", "num_envs": 4, "vectorization": "async"}))
-    assert task_resources(asyn) == {"num_cpus": 5.0, "num_gpus": 0.0}   # the driver thread + 4 env workers
 
 
 def test_ray_tasks_ask_for_the_threads_the_spec_sets():

@@ -97,24 +97,6 @@ def test_sync_snapshot_is_bit_exact(env_id):
             assert np.array_equal(x[4]["episode"]["r"], y[4]["episode"]["r"])
 
 
-def test_async_snapshot_keeps_statistics_only():
-    spec = env_spec(num_envs=2, vectorization="async", normalize_obs=True)
-    env = make_vector_env(spec, 0)
-    try:
-        env.reset(seed=0)
-        rollout(env, 20)
-        snap = env_state(env)
-        assert snap["kind"] == "stats"
-        fresh = make_vector_env(spec, 0)
-        fresh, obs = restore_env_state(fresh, snap, seed=9)
-        assert obs.shape == (2, 4)
-        src, dst = find_wrapper(env, NormalizeObservation), find_wrapper(fresh, NormalizeObservation)
-        assert dst.obs_rms.count == pytest.approx(src.obs_rms.count + 2)  # + the reset observation
-        fresh.close()
-    finally:
-        env.close()
-
-
 def test_copy_obs_normalization_freezes():
     train = make_vector_env(env_spec(normalize_obs=True), 0)
     train.reset(seed=0)

@@ -167,13 +167,10 @@ def test_the_registered_learner_is_recorded_by_its_algo_name(tmp_path, register_
 
 
 @pytest.mark.parametrize("env,why", [
-    ({"id": "CartPole-v1", "num_envs": 2, "vectorization": "async"},
-     r"is an async run, which cannot resume exactly \(its env states live in worker processes and are "
-     r"not checkpointed\); resume it from fresh episodes with `acbook run --approximate-resume`"),
     ({"id": "Humanoid-v5", "num_envs": 2, "backend": "envpool"},
      r"is an EnvPool run, which cannot resume exactly \(EnvPool's env states cannot be saved\); "
      r"resume it from fresh episodes with `acbook run --approximate-resume`"),
-], ids=["async", "envpool"])
+], ids=["envpool"])
 def test_inexact_resume_is_refused_with_the_way_out(tmp_path, register_fake, env, why):
     spec_dict = dict(SPEC, env=env)
     register_fake.nan_at = 20

@@ -6,6 +6,7 @@ process). A planted payload, when unpickled or imported, creates a marker file; 
 never appear, and the command must say in one line which file it refused.
 """
 
+import importlib.util
 import json
 import os
 import pickle
@@ -196,12 +197,16 @@ def _same(a, b, where="state"):
         assert a == b, where
 
 
-@pytest.mark.parametrize("env", [{"id": "CartPole-v1", "num_envs": 2, "vectorization": "async"},
-                                 {"id": "Pendulum-v1", "num_envs": 2, "normalize_obs": True,
-                                  "normalize_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}],
-                         ids=["async", "sync-normalized"])
+_ENVPOOL = importlib.util.find_spec("envpool") is not None
+
+
+@pytest.mark.parametrize("env", [
+    pytest.param({"id": "Humanoid-v5", "num_envs": 2, "backend": "envpool", "normalize_obs": True},
+                 marks=pytest.mark.skipif(not _ENVPOOL, reason="envpool is not installed (acbook[fast])")),
+    {"id": "Pendulum-v1", "num_envs": 2, "normalize_obs": True, "normalize_reward": True, "clip_obs": 10.0,
+     "clip_reward": 10.0}], ids=["envpool", "sync-normalized"])
 def test_safe_loading_gives_what_the_runner_wrote(tmp_path, env):
-    """Both snapshot kinds (an async run's RunningMeanStd statistics, a sync run's pickled stack)
+    """Both snapshot kinds (an EnvPool run's RunningMeanStd statistics, a sync run's pickled stack)
     load with weights_only as they would have without it, and the snapshot unpickles."""
     from acbook import envs
 

@@ -100,7 +100,7 @@ def _fsync_dir(d: Path) -> None:
 def _safe_globals() -> list:
     """What acbook's checkpoints hold besides tensors and plain containers, and all that `load`
     unpickles: numpy arrays, scalars and dtypes (a learner's numpy state, gymnasium's statistics)
-    and gymnasium's RunningMeanStd (the normalization of an async or EnvPool run)."""
+    and gymnasium's RunningMeanStd (the normalization of an EnvPool run)."""
     import numpy as np
     from gymnasium.wrappers.utils import RunningMeanStd
 

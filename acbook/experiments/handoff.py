@@ -15,7 +15,7 @@ On a machine with no local checkpoint the runner resumes from it (:func:`load`, 
 a learner with a buffer gets a fresh env and *replays* the recorded actions, which rebuilds both
 the buffer and the env's state; the rebuild is exact when the buffer's digest and the current
 observation match the recorded ones (the same MuJoCo build steps the same way), and is refused
-otherwise unless `--approximate-resume`. An EnvPool or async run resumes from fresh episodes, as
+otherwise unless `--approximate-resume`. An EnvPool run resumes from fresh episodes, as
 from its local checkpoint. A finished seed's handoff folder is deleted.
 """
 

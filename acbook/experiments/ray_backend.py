@@ -2,7 +2,7 @@
 
 A task asks for the CPUs its seed really uses: the larger of torch's threads (`train.threads`)
 and EnvPool's (`env.threads`, backend envpool; the two take turns, collecting then learning),
-plus one per env worker process for `env.vectorization: async`; and one GPU for
+and one GPU for
 `train.device: cuda` (for `auto`: one when the cluster has any). SIGINT/SIGTERM cancel the tasks not yet finished. See specs/README.md.
 """
 
@@ -19,7 +19,7 @@ def task_resources(spec: Spec, threads: int | None = None, cluster_gpus: float =
     `threads` overrides `train.threads`."""
     torch_threads = spec.train.threads if threads is None else threads
     env_threads = spec.env.threads if spec.env.backend == "envpool" else 1
-    cpus = max(1, torch_threads, env_threads) + (spec.env.num_envs if spec.env.vectorization == "async" else 0)
+    cpus = max(1, torch_threads, env_threads)
     device = spec.train.device
     gpus = 1.0 if device == "cuda" or (device == "auto" and cluster_gpus > 0) else 0.0
     return {"num_cpus": float(cpus), "num_gpus": gpus}

@@ -6,7 +6,7 @@ cell for cell except its timing columns. The first difference is named by file a
 
 ``max_steps`` re-runs only a prefix of a long run: the rerun stops after the first update that
 reaches that many env steps, and its logs must equal the first rows of the committed ones. A run
-that was resumed only approximately (async or EnvPool envs: see :mod:`acbook.envs`; a handoff
+that was resumed only approximately (EnvPool envs: see :mod:`acbook.envs`; a handoff
 whose replay was not exact: :mod:`acbook.experiments.handoff`) is compared only up to that resume. See specs/README.md.
 """
 
@@ -142,9 +142,9 @@ def kernels_then(info: dict) -> list | None:
 
 def exact_until(committed: Path, info: dict, spec) -> int | None:
     """Env steps up to which a rerun must reproduce the committed run: None (all of it) unless
-    it was resumed only approximately (an EnvPool or async env, or a handoff whose replay did not
+    it was resumed only approximately (an EnvPool env, or a handoff whose replay did not
     rebuild the run exactly: `exact` false in its run.json entry); then the step of that resume."""
-    sync = spec.env.backend == "gymnasium" and spec.env.vectorization == "sync"
+    sync = spec.env.backend == "gymnasium"
     inexact = [r for r in info.get("resumed", []) if not sync or r.get("exact") is False]
     if not inexact:
         return None

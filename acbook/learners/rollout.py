@@ -132,7 +132,7 @@ class EnvLoop:
                        as_tensor(valid))
 
     def state_dict(self) -> dict:
-        """Everything a bit-exact resume needs (sync envs; see :mod:`acbook.envs` for async)."""
+        """Everything a bit-exact resume needs (sync envs; see :mod:`acbook.envs` for EnvPool)."""
         return {"env": _envs.env_state(self.env), "obs": self.obs.cpu(), "prev_done": self.prev_done,
                 "env_steps": self.env_steps, "episodes": self.episodes.state_dict()}
 
@@ -145,7 +145,7 @@ class EnvLoop:
             self.env, obs = _envs.restore_env_state(self.env, d["env"], seed=seed + self.env_steps)
         if obs is None:
             self.obs, self.prev_done = d["obs"].to(self.device), d["prev_done"].clone()
-        else:  # async: fresh episodes
+        else:  # EnvPool: fresh episodes
             self.obs = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
             self.prev_done = torch.zeros(self.num_envs, dtype=torch.bool)
 
