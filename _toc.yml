@@ -20,6 +20,8 @@ parts:
       - file: book/09_ppo
       - file: book/10_sac
       - file: book/11_ppo_vs_sac
+        sections:
+          - file: book/11_ppo_vs_sac_appendix
   - caption: Summary
     chapters:
       - file: book/12_cheat_sheet
