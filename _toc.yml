@@ -18,7 +18,11 @@ parts:
   - caption: Reusing data
     chapters:
       - file: book/09_ppo
+        sections:
+          - file: book/09_ppo_appendix
       - file: book/10_sac
+        sections:
+          - file: book/10_sac_appendix
       - file: book/11_ppo_vs_sac
         sections:
           - file: book/11_ppo_vs_sac_appendix
