@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from acbook.display import minus
+
 __all__ = ["Claim", "ClaimMismatch", "check", "differs", "claims_checked", "begin_chapter", "checked",
            "summary", "ledger_dir", "ledgers", "recorded", "CATEGORIES"]
 
@@ -153,8 +155,8 @@ class Claim:
     def _detail(self) -> str:
         who = "lecture" if self.source == "lecture" else self.source
         if self.kind == "exact":
-            return f"{who} {self.expected} = computed {self.computed}"
-        return f"{who} {self.expected} · computed {self.computed}"
+            return minus(f"{who} {self.expected} = computed {self.computed}")
+        return minus(f"{who} {self.expected} · computed {self.computed}")
 
     def __repr__(self) -> str:
         text = f"{self.headline} · {self.label}: {self._detail()}"
@@ -310,8 +312,8 @@ def _counts(claims) -> str:
 def _panel_html(claims, title: str) -> str:
     rows = "".join(
         f"<li><span class='acbook-status'>{html.escape(c.status)}</span> {html.escape(c.label)}: "
-        f"{html.escape('lecture' if c.source == 'lecture' else c.source)} {html.escape(c.expected)}, "
-        f"computed {html.escape(c.computed)}"
+        f"{html.escape('lecture' if c.source == 'lecture' else c.source)} {html.escape(minus(c.expected))}, "
+        f"computed {html.escape(minus(c.computed))}"
         + (f" <span class='acbook-tol'>(tolerance {html.escape(_fmt(c.tol, 3))})</span>" if c.tol >= 1e-6 else "")
         + "</li>"
         for c in claims)
