@@ -219,18 +219,13 @@ def play(run_dir: str | Path, *, size: tuple[int, int] = (320, 240), every: int 
     (default: a clip of about 15 frames per simulated second). ``seed``: the env's reset seed
     (default ``derived_seed(run seed, 2)``). ``size``: (width, height) in pixels. ``learner``:
     see :func:`learner_name`."""
-    import torch
-
-    from acbook import envs as _envs
-    from acbook.learners.rng import derived_seed, generator
+    from acbook.learners.rng import derived_seed
 
     found = final_policy(run_dir, learner)
     if found is None:
         spec, info, state = final_checkpoint(run_dir, learner)
-        env_id = spec.env.id
     else:
         info, pi = found
-        env_id = pi.env["id"]
     check_gl()
     seed = derived_seed(int(info["seed"]), EPISODE_STREAM) if seed is None else int(seed)
     w, h = (int(x) for x in size)
@@ -240,48 +235,72 @@ def play(run_dir: str | Path, *, size: tuple[int, int] = (320, 240), every: int 
         raise ValueError(f"render every: expected a whole number of steps >= 1, got {every}")
     picture = {"render_mode": "rgb_array", "width": w, "height": h}
     if found is None:
-        lrn = rebuild_learner(spec, info, state, learner, ckpt=Path(run_dir) / "ckpt" / checkpoint.LAST)
-        env = _envs.make_vector_env(spec.env.model_copy(update={"backend": "gymnasium"}), seed, num_envs=1,
-                                    vectorization="sync", normalize_reward=False, make_kwargs=picture)
-        _envs.copy_obs_normalization(lrn.loop.env, env, freeze=True)
-        gen = generator(seed)   # act() takes one; the deterministic action draws nothing from it
-
-        def act(o):
-            with torch.no_grad():
-                return lrn.act(torch.as_tensor(o, dtype=torch.float32), True, gen)
+        lrn, env, act = _learner_actor(spec, info, state, learner, Path(run_dir), seed, picture)
+        env_id, source = spec.env.id, "checkpoint"
     else:
-        lrn, env = None, pi.make_env(1, **picture)
-        space = env.single_action_space
-        clip = (lambda a: np.clip(a, space.low, space.high)) if hasattr(space, "low") else (lambda a: a)
-
-        def act(o):
-            return clip(pi.act(o))   # as the learner's act(): the env gets an action inside its box
+        lrn, (env, act) = None, _policy_actor(pi, picture)
+        env_id, source = pi.env["id"], "policy"
     try:
-        _follow(env)
-        sim = env.unwrapped.envs[0].unwrapped
-        fps = float(env.metadata.get("render_fps") or PLAYBACK_FPS)
-        every = max(1, round(fps / PLAYBACK_FPS)) if every is None else int(every)
-        o, _ = env.reset(seed=seed)
-        x0 = x = _root_x(sim)
-        t = time.perf_counter()
-        frames, spent, steps, ret = [_frame(env)], time.perf_counter() - t, 0, None
-        while ret is None:
-            o, _, te, tr, step_info = env.step(act(o))
-            x = _root_x(sim)   # read before the vector env's next step resets a finished episode
-            steps += 1
-            if te[0] or tr[0]:
-                ret = float(step_info["episode"]["r"][0])
-            if steps % every == 0 or ret is not None:
-                t = time.perf_counter()
-                frames.append(_frame(env))
-                spent += time.perf_counter() - t
-        distance = None if x0 is None else x - x0
-        return Episode(frames, ret, steps, every, seed, fps, spent, env_id, distance,
-                       "checkpoint" if found is None else "policy")
+        return _episode(env, act, seed, every, env_id, source)
     finally:
         env.close()
         if lrn is not None:
             lrn.close()
+
+
+def _learner_actor(spec, info: dict, state: dict, learner: str | None, run_dir: Path, seed: int, picture: dict):
+    """(learner, env, act) for a seed without a policy file: its learner rebuilt from the final
+    checkpoint, acting deterministically in a one-env copy of the training env that draws pictures."""
+    import torch
+
+    from acbook import envs as _envs
+    from acbook.learners.rng import generator
+
+    lrn = rebuild_learner(spec, info, state, learner, ckpt=run_dir / "ckpt" / checkpoint.LAST)
+    env = _envs.make_vector_env(spec.env.model_copy(update={"backend": "gymnasium"}), seed, num_envs=1,
+                                vectorization="sync", normalize_reward=False, make_kwargs=picture)
+    _envs.copy_obs_normalization(lrn.loop.env, env, freeze=True)
+    gen = generator(seed)   # act() takes one; the deterministic action draws nothing from it
+
+    def act(o):
+        with torch.no_grad():
+            return lrn.act(torch.as_tensor(o, dtype=torch.float32), True, gen)
+    return lrn, env, act
+
+
+def _policy_actor(pi, picture: dict):
+    """(env, act) for a seed with a policy file: the policy's own env, its actions clipped to the box."""
+    env = pi.make_env(1, **picture)
+    space = env.single_action_space
+    clip = (lambda a: np.clip(a, space.low, space.high)) if hasattr(space, "low") else (lambda a: a)
+
+    def act(o):
+        return clip(pi.act(o))   # as the learner's act(): the env gets an action inside its box
+    return env, act
+
+
+def _episode(env, act, seed: int, every: int | None, env_id: str, source: str) -> Episode:
+    """One episode of ``act`` in ``env`` from ``reset(seed)``, a frame every ``every`` steps."""
+    _follow(env)
+    sim = env.unwrapped.envs[0].unwrapped
+    fps = float(env.metadata.get("render_fps") or PLAYBACK_FPS)
+    every = max(1, round(fps / PLAYBACK_FPS)) if every is None else int(every)
+    o, _ = env.reset(seed=seed)
+    x0 = x = _root_x(sim)
+    t = time.perf_counter()
+    frames, spent, steps, ret = [_frame(env)], time.perf_counter() - t, 0, None
+    while ret is None:
+        o, _, te, tr, step_info = env.step(act(o))
+        x = _root_x(sim)   # read before the vector env's next step resets a finished episode
+        steps += 1
+        if te[0] or tr[0]:
+            ret = float(step_info["episode"]["r"][0])
+        if steps % every == 0 or ret is not None:
+            t = time.perf_counter()
+            frames.append(_frame(env))
+            spent += time.perf_counter() - t
+    distance = None if x0 is None else x - x0
+    return Episode(frames, ret, steps, every, seed, fps, spent, env_id, distance, source)
 
 
 def _root_x(sim) -> float | None:

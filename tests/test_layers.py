@@ -1,5 +1,6 @@
-"""The package's shape: layers point one way, the import graph has no cycles, and no function or
-class is longer than a screen or two (about 120 lines). See acbook/__init__.py."""
+"""The package's shape: layers point one way, the import graph has no cycles, no function is longer
+than a screen (60 lines; a class may be longer), and no free function reaches into an object's private
+state. See acbook/__init__.py."""
 
 import ast
 from pathlib import Path
@@ -7,7 +8,7 @@ from pathlib import Path
 import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "acbook"
-MAX_LINES = 120
+MAX_LINES = 60   # a function's lines, from its def to its last line (the docstring included)
 
 # Layer of each module (higher layers may import lower ones and their own, never higher ones).
 NETWORKS = {"nets", "envs", "buffers", "fitting", "configs"}  # fitting: critics fitted to targets (ch. 4-5)
@@ -84,9 +85,54 @@ def test_import_graph_has_no_cycles():
 
 
 @pytest.mark.parametrize("name", sorted(GRAPH))
-def test_no_function_or_class_longer_than_a_screen(name):
+def test_no_function_longer_than_a_screen(name):
     tree = ast.parse(modules()[name].read_text())
     long = [f"{n.name} ({n.end_lineno - n.lineno + 1} lines)" for n in ast.walk(tree)
-            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))
-            and n.end_lineno - n.lineno + 1 > MAX_LINES]
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n.end_lineno - n.lineno + 1 > MAX_LINES]
     assert not long, f"{name}: {long}"
+
+
+def private_reaches(tree: ast.Module) -> list[str]:
+    """``obj._name`` inside a module-level function, where ``obj`` is neither ``self``/``cls`` nor
+    ``super()`` nor a module (a name the file imports, or a local bound to ``<module>.<attr>``):
+    a free function reaching into another object's private state. Dunders are allowed."""
+    imported = {(a.asname or a.name).split(".")[0] for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))
+                for a in n.names}
+    found = []
+    for fn in tree.body:
+        if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            continue
+        modules_here = set(imported)
+        for n in ast.walk(fn):   # a local alias of a module's attribute: cpu = torch.cpu
+            if isinstance(n, ast.Assign) and isinstance(n.value, ast.Attribute) and _root(n.value) in imported:
+                modules_here |= {t.id for t in n.targets if isinstance(t, ast.Name)}
+        for n in ast.walk(fn):
+            if not isinstance(n, ast.Attribute) or not n.attr.startswith("_") or n.attr.endswith("__"):
+                continue
+            if isinstance(n.value, ast.Call) and isinstance(n.value.func, ast.Name) and n.value.func.id == "super":
+                continue
+            if isinstance(n.value, ast.Name) and n.value.id in {"self", "cls"} | modules_here:
+                continue
+            found.append(f"{fn.name}: {ast.unparse(n)} (line {n.lineno})")
+    return found
+
+
+def _root(node: ast.expr) -> str | None:
+    while isinstance(node, ast.Attribute):
+        node = node.value
+    return node.id if isinstance(node, ast.Name) else None
+
+
+@pytest.mark.parametrize("name", sorted(GRAPH))
+def test_no_free_function_reaches_into_private_state(name):
+    found = private_reaches(ast.parse(modules()[name].read_text()))
+    assert not found, f"{name}: {found}"
+
+
+def test_the_private_state_rule_sees_what_it_should():
+    """The rule flags a free function's ``obj._x`` and lets methods, dunders, super() and modules pass."""
+    code = ("import torch\n"
+            "def bad(spec):\n    return spec._raw\n"
+            "def fine(x):\n    cpu = torch.cpu\n    return x.__class__, torch._C, cpu._probe()\n"
+            "class K:\n    def m(self, other):\n        return self._a, other._b\n")
+    assert private_reaches(ast.parse(code)) == ["bad: spec._raw (line 3)"]

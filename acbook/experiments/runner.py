@@ -308,16 +308,61 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
     logs = {k: CsvLog(run_dir / f"{k}.csv") for k in LOGS + tuple(getattr(cls, "LOGS", ()))}
     rj_path = run_dir / "run.json"
     info = read_json(rj_path) if rj_path.exists() else {}
+    ckpt, carried = _resume_point(run_dir, info, logs, spec_hash)
+    _begin_attempt(info, spec, seed, profile, variant, learner_path, cls, ckpt, carried, overrides)
+    atomic_write_text(run_dir / "spec.yaml", spec.to_yaml())
+
+    def put(info: dict) -> None:   # run.json, only while the locked folder is still the one in place
+        place.check()
+        write_json(rj_path, info)
+
+    put(info)
+
+    lrn = None
+    try:
+        lrn = cls(spec, seed)
+        state = _prepare(lrn, spec, seed, run_dir, ckpt, carried, logs, info, put, approximate_resume)
+        result = _loop(lrn, spec, state, logs, ckpt_dir, spec_hash, progress,
+                       desc=RunPath.parse(run_dir).name, stop_at=stop_at, place=place)
+        result.resumed_from = ckpt["updates"] if ckpt is not None else None
+        if result.status == "finished" and hasattr(lrn, "policy_state"):   # the trained policy on its own
+            policy.save(run_dir / policy.FILE, lrn)
+    except FloatingPointError as e:
+        place.check()
+        return _nonfinite(e, lrn, logs, info, put, run_dir)
+    except BaseException as e:
+        if not isinstance(e, Displaced):   # Displaced: the folder is another run's now; nothing written there
+            _record_error(e, lrn, info, put)
+        raise
+    finally:
+        if lrn is not None:
+            lrn.close()
+    _record_end(info, result, run_dir, lrn)
+    put(info)
+    result.run_dir = str(run_dir)
+    return result
+
+
+def _resume_point(run_dir: Path, info: dict, logs: dict[str, CsvLog], spec_hash: str) -> tuple[dict | None, bool]:
+    """(the checkpoint the run goes on from, or None; whether it came by handoff): the local
+    ``ckpt/last.pt``, else for an unfinished run the one carried here in git (`acbook handoff`)."""
+    ckpt_dir = run_dir / "ckpt"
     ckpt = checkpoint.load(ckpt_dir)
     checkpoint.clean(ckpt_dir, ckpt)
     if ckpt is not None and ckpt.get("spec_hash") != spec_hash:  # run.json said same spec; the checkpoint disagrees
         raise RunConflict(f"{ckpt_dir / checkpoint.LAST} belongs to a different spec; rerun with --force")
     carried = ckpt is None and info.get("status") != "finished" and handoff.exists(run_dir)
-    if carried:   # no local checkpoint, but one carried here in git (`acbook handoff`)
+    if carried:
         ckpt = handoff.load(run_dir, spec_hash, {k: len(v) for k, v in logs.items()})
+    return ckpt, carried
 
+
+def _begin_attempt(info: dict, spec: Spec, seed: int, profile: str, variant: str, learner_path: str | None,
+                   cls: type, ckpt: dict | None, carried: bool, overrides: dict | None) -> None:
+    """Update run.json's ``info`` for the attempt that starts now: identity, status running,
+    provenance and CPU kernels, and (resuming) an entry in ``resumed``."""
     info.update({"format": integrity.FORMAT, "spec_id": spec.id, "profile": profile, "variant": variant,
-                 "seed": seed, "spec_hash": spec_hash, "learner": learner_id(spec, learner_path),
+                 "seed": seed, "spec_hash": spec.content_hash(), "learner": learner_id(spec, learner_path),
                  "learner_class": f"{cls.__module__}:{cls.__qualname__}", "status": "running", "error": None})
     if overrides:   # a run of the command line's --set: what was set (the spec hash covers the result)
         info["set"] = overrides
@@ -336,63 +381,56 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
                                                "exact": None if carried else exact_resume(spec),
                                                "git": info["provenance"]["git"],
                                                "kernels": info["provenance"]["machine"]["kernels"]})
-    atomic_write_text(run_dir / "spec.yaml", spec.to_yaml())
 
-    def put(info: dict) -> None:   # run.json, only while the locked folder is still the one in place
-        place.check()
-        write_json(rj_path, info)
 
+def _prepare(lrn, spec: Spec, seed: int, run_dir: Path, ckpt: dict | None, carried: bool,
+             logs: dict[str, CsvLog], info: dict, put, approximate_resume: bool) -> dict:
+    """Bring a fresh learner and the logs to where the run stands (the checkpoint restored and the
+    logs cut back to its rows; or empty logs and the warm start's parts); the runner's state."""
+    info["provenance"]["machine"]["device"] = device_info(getattr(lrn, "device", "cpu"))
     put(info)
+    if carried:
+        info["resumed"][-1]["exact"] = handoff.restore(run_dir, ckpt, lrn, approximate_resume)
+        put(info)
+    elif ckpt is not None:
+        checkpoint.restore(run_dir / "ckpt", ckpt, lrn)
+    if ckpt is not None:
+        for k, log in logs.items():
+            log.truncate(ckpt["rows"][k])
+        return ckpt["runner"]
+    for log in logs.values():
+        log.truncate(0)
+    if spec.train.warm_start is not None:   # parts of another run's final state
+        info["warm_start"] = warm.apply(lrn, spec, run_dir, seed)
+        put(info)
+    return {"next_eval": 0, "window": [], "last_return": None}
 
-    lrn = None
+
+def _nonfinite(e: FloatingPointError, lrn, logs: dict[str, CsvLog], info: dict, put, run_dir: Path) -> RunResult:
+    """A loss that was not finite: the rows so far synced, run.json failed, the last good checkpoint kept."""
+    for log in logs.values():
+        log.sync()
+    steps, updates = getattr(lrn, "env_steps", 0), getattr(lrn, "updates", 0)
+    info.update(status="failed", error=str(e), ended=now(), env_steps=steps, updates=updates)
+    put(info)
+    return RunResult(str(run_dir), "failed", error=str(e), env_steps=steps, updates=updates, nonfinite=True)
+
+
+def _record_error(e: BaseException, lrn, info: dict, put) -> None:
+    """run.json for a run stopped by ``e`` (interrupted, or failed naming it), as far as it can be written."""
+    interrupted = isinstance(e, (KeyboardInterrupt, signals.Interrupted))
+    info.update(status="interrupted" if interrupted else "failed", ended=now(),
+                error=None if interrupted else f"{type(e).__name__}: {e}",
+                env_steps=getattr(lrn, "env_steps", 0), updates=getattr(lrn, "updates", 0))
     try:
-        lrn = cls(spec, seed)
-        info["provenance"]["machine"]["device"] = device_info(getattr(lrn, "device", "cpu"))
         put(info)
-        if carried:
-            info["resumed"][-1]["exact"] = handoff.restore(run_dir, ckpt, lrn, approximate_resume)
-            put(info)
-        elif ckpt is not None:
-            checkpoint.restore(ckpt_dir, ckpt, lrn)
-        if ckpt is not None:
-            for k, log in logs.items():
-                log.truncate(ckpt["rows"][k])
-            state = ckpt["runner"]
-        else:
-            for log in logs.values():
-                log.truncate(0)
-            state = {"next_eval": 0, "window": [], "last_return": None}
-            if spec.train.warm_start is not None:   # parts of another run's final state
-                info["warm_start"] = warm.apply(lrn, spec, run_dir, seed)
-                put(info)
-        result = _loop(lrn, spec, state, logs, ckpt_dir, spec_hash, progress,
-                       desc=RunPath.parse(run_dir).name, stop_at=stop_at, place=place)
-        result.resumed_from = ckpt["updates"] if ckpt is not None else None
-        if result.status == "finished" and hasattr(lrn, "policy_state"):   # the trained policy on its own
-            policy.save(run_dir / policy.FILE, lrn)
-    except FloatingPointError as e:
-        place.check()
-        for log in logs.values():
-            log.sync()
-        steps, updates = getattr(lrn, "env_steps", 0), getattr(lrn, "updates", 0)
-        info.update(status="failed", error=str(e), ended=now(), env_steps=steps, updates=updates)
-        put(info)
-        return RunResult(str(run_dir), "failed", error=str(e), env_steps=steps, updates=updates, nonfinite=True)
-    except BaseException as e:
-        if isinstance(e, Displaced):
-            raise   # the folder at run_dir is another run's now: nothing written there
-        interrupted = isinstance(e, (KeyboardInterrupt, signals.Interrupted))
-        info.update(status="interrupted" if interrupted else "failed", ended=now(),
-                    error=None if interrupted else f"{type(e).__name__}: {e}",
-                    env_steps=getattr(lrn, "env_steps", 0), updates=getattr(lrn, "updates", 0))
-        try:
-            put(info)
-        except Exception:
-            pass   # e.g. the disk is full, or the folder was moved away: the original error says so
-        raise
-    finally:
-        if lrn is not None:
-            lrn.close()
+    except Exception:
+        pass   # e.g. the disk is full, or the folder was moved away: the original error says so
+
+
+def _record_end(info: dict, result: RunResult, run_dir: Path, lrn) -> None:
+    """run.json's ``info`` for a run that ended by itself: finished (its files' checksums, the handoff
+    removed) or stopped on request (the signal and the checkpoint's update)."""
     info.update(status=result.status, ended=now(), env_steps=result.env_steps, updates=result.updates,
                 final_eval=result.final_eval)
     if result.status == "finished":
@@ -401,33 +439,19 @@ def _run_in(spec, seed, profile, variant, run_dir, progress, learner_path, stop_
     else:
         sig = signals.requested()
         info["interrupted"] = {"signal": signal.Signals(sig).name if sig else None, "checkpoint_update": lrn.updates}
-    put(info)
-    result.run_dir = str(run_dir)
-    return result
 
 
 def _loop(lrn, spec: Spec, state, logs, ckpt_dir, spec_hash, progress, desc, stop_at=None,
           place: _Place | None = None) -> RunResult:
     from tqdm import tqdm   # the plain bar: a notebook running a chapter needs no widget
 
-    total, every = spec.train.total_steps, spec.eval.every_steps
+    total = spec.train.total_steps
     if progress is None:
         progress = sys.stderr.isatty()
     bar = tqdm(total=total, initial=lrn.env_steps, unit="step", desc=desc, disable=not progress,
                dynamic_ncols=True, leave=False)
     t_window, steps_window = time.perf_counter(), lrn.env_steps
     last_eval = None
-
-    def evaluate():
-        nonlocal last_eval
-        returns = [float(r) for r in lrn.evaluate(spec.eval.episodes, spec.eval.deterministic)]
-        mean = statistics.fmean(returns)
-        std = statistics.pstdev(returns) if len(returns) > 1 else 0.0
-        logs["evals"].append([{"env_step": lrn.env_steps, "mean_return": mean, "std_return": std,
-                               "returns": returns}])
-        last_eval = mean
-        while state["next_eval"] <= lrn.env_steps:
-            state["next_eval"] += every
 
     def stopped() -> RunResult:
         _save_checkpoint(ckpt_dir, lrn, state, logs, spec_hash, place)
@@ -437,7 +461,7 @@ def _loop(lrn, spec: Spec, state, logs, ckpt_dir, spec_hash, progress, desc, sto
         if signals.requested():
             return stopped()
         if lrn.env_steps == 0 and state["next_eval"] == 0:
-            evaluate()
+            last_eval = _evaluate(lrn, spec, state, logs)
         while lrn.env_steps < total:
             if signals.requested():
                 return stopped()
@@ -445,14 +469,7 @@ def _loop(lrn, spec: Spec, state, logs, ckpt_dir, spec_hash, progress, desc, sto
             metrics = lrn.update()
             if place is not None:
                 place.check()   # before this update's rows are written
-            state["window"].append({k: float(v) for k, v in metrics.items()})
-            for name, rows in (lrn.pop_logs() if hasattr(lrn, "pop_logs") else {}).items():
-                logs[name].append(rows)   # a learner's own CSVs (its LOGS), e.g. SAC's probes
-            episodes = lrn.pop_episodes()
-            if episodes:
-                logs["episodes"].append({"env_step": int(e["env_step"]), "return": float(e["return"]),
-                                         "length": int(e["length"])} for e in episodes)
-                state["last_return"] = float(episodes[-1]["return"])
+            _record_update(lrn, metrics, state, logs)
             done = lrn.env_steps >= total
             if lrn.updates % spec.train.log_every == 0 or done:
                 dt = time.perf_counter() - t_window
@@ -462,7 +479,7 @@ def _loop(lrn, spec: Spec, state, logs, ckpt_dir, spec_hash, progress, desc, sto
                 state["window"] = []
                 t_window, steps_window = time.perf_counter(), lrn.env_steps
             if lrn.env_steps >= state["next_eval"] or done:
-                evaluate()
+                last_eval = _evaluate(lrn, spec, state, logs)
             if lrn.updates % spec.train.checkpoint_every == 0 or done:
                 _save_checkpoint(ckpt_dir, lrn, state, logs, spec_hash, place)
             bar.update(lrn.env_steps - before)
@@ -478,6 +495,30 @@ def _loop(lrn, spec: Spec, state, logs, ckpt_dir, spec_hash, progress, desc, sto
         rows = read_csv(logs["evals"].path)
         last_eval = rows[-1]["mean_return"] if rows else None
     return RunResult("", "finished", env_steps=lrn.env_steps, updates=lrn.updates, final_eval=last_eval)
+
+
+def _evaluate(lrn, spec: Spec, state: dict, logs: dict[str, CsvLog]) -> float:
+    """Evaluate now: one evals.csv row, the next evaluation scheduled; the mean return."""
+    returns = [float(r) for r in lrn.evaluate(spec.eval.episodes, spec.eval.deterministic)]
+    mean = statistics.fmean(returns)
+    std = statistics.pstdev(returns) if len(returns) > 1 else 0.0
+    logs["evals"].append([{"env_step": lrn.env_steps, "mean_return": mean, "std_return": std,
+                           "returns": returns}])
+    while state["next_eval"] <= lrn.env_steps:
+        state["next_eval"] += spec.eval.every_steps
+    return mean
+
+
+def _record_update(lrn, metrics: dict, state: dict, logs: dict[str, CsvLog]) -> None:
+    """An update's metrics into the logging window, the learner's own rows and the episodes that ended."""
+    state["window"].append({k: float(v) for k, v in metrics.items()})
+    for name, rows in (lrn.pop_logs() if hasattr(lrn, "pop_logs") else {}).items():
+        logs[name].append(rows)   # a learner's own CSVs (its LOGS), e.g. SAC's probes
+    episodes = lrn.pop_episodes()
+    if episodes:
+        logs["episodes"].append({"env_step": int(e["env_step"]), "return": float(e["return"]),
+                                 "length": int(e["length"])} for e in episodes)
+        state["last_return"] = float(episodes[-1]["return"])
 
 
 def mark_dead(run_dir: Path, error: str) -> None:

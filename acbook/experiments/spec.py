@@ -226,9 +226,21 @@ class SpecFile(Spec):
             raise PydanticCustomError("acbook", "report must be a jupytext .md or an .ipynb file, got {v}", {"v": repr(v)})
         return v
 
+    @classmethod
+    def from_data(cls, data: dict, source: str | None) -> SpecFile:
+        """Validate a file's data and keep it as written (what `resolve` applies overrides to)."""
+        sf = cls.model_validate(data)
+        sf._raw, sf._source = copy.deepcopy(data), source
+        return sf
+
     @property
     def source(self) -> str | None:
         return self._source
+
+    @property
+    def written(self) -> dict:
+        """The file's data as written ({} for a SpecFile not read from a file)."""
+        return self._raw
 
     def variant_names(self) -> list[str]:
         return [BASELINE, *self.variants]
@@ -469,7 +481,7 @@ def parse_spec(text: str, source: str | None = None) -> SpecFile:
     """Parse and validate spec text (the base experiment; profiles and variants unresolved)."""
     data = _parse_yaml(text, source)
     try:
-        sf = SpecFile.model_validate(data)
+        sf = SpecFile.from_data(data, source)
     except ValidationError as e:
         raise SpecError(_translate(e, SpecFile, data), source) from None
     errors: list[tuple[str, str]] = _beyond_float32(sf)   # in the base: named once, not per profile
@@ -478,8 +490,6 @@ def parse_spec(text: str, source: str | None = None) -> SpecFile:
             _apply_overrides(copy.deepcopy(data), overrides, f"{section}.{name}", errors)
     if errors:
         raise SpecError(errors, source)
-    sf._raw = copy.deepcopy(data)
-    sf._source = source
     return sf
 
 
@@ -550,7 +560,7 @@ def resolve(spec_file: SpecFile, profile: str = "smoke", variant: str = BASELINE
     if unknown:
         raise SpecError(unknown, src)
 
-    raw = spec_file._raw or spec_file.model_dump(mode="json", exclude_unset=True)
+    raw = spec_file.written or spec_file.model_dump(mode="json", exclude_unset=True)
     data = {k: copy.deepcopy(v) for k, v in raw.items() if k not in ("profiles", "variants", "report")}
     errors: list[tuple[str, str]] = []
     layers = [(f"profiles.{profile}", spec_file.profiles[profile])]
