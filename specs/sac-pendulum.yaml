@@ -2,8 +2,9 @@ id: sac-pendulum
 description: >
   Chapter 10's SAC runs on Pendulum-v1, small networks and a small buffer so that a run takes a
   minute on one core: the twin-critic measurement (baseline: min of two critics; single_critic:
-  the first critic alone in the target and the actor's loss) and the temperature experiment
-  (baseline: alpha learned towards -|A|; two fixed values). One update is one env step and one
+  the first critic alone in the target and the actor's loss; both probe their critics against
+  Monte Carlo returns every 500 steps, probes.csv) and the temperature experiment (baseline:
+  alpha learned towards -|A|; two fixed values, which need no probes). One update is one env step and one
   gradient step, logged on every update, so the chapter can follow alpha and the batch entropy
   step by step.
 env:
@@ -18,6 +19,7 @@ algo:
   actor_lr: 0.001
   critic_lr: 0.001
   alpha: auto
+  probe_every: 500        # the critics against Monte Carlo returns (probes.csv): the twin-critic measurement
 network:
   hidden: [64, 64]
   activation: relu
@@ -31,10 +33,11 @@ eval:
   deterministic: true
 seeds: [0, 1, 2]
 profiles:
-  smoke: {train.total_steps: 500, algo.learning_starts: 300, algo.batch_size: 64, eval.episodes: 1, seeds: [0]}
+  smoke: {train.total_steps: 500, algo.learning_starts: 300, algo.batch_size: 64, algo.probe_every: 100,
+          eval.episodes: 1, seeds: [0]}
   short: {train.total_steps: 6000}
   full: {train.total_steps: 20000, seeds: [0, 1, 2, 3, 4]}
 variants:
   single_critic: {algo.twin: false}
-  fixed_alpha_small: {algo.alpha: 0.05}
-  fixed_alpha: {algo.alpha: 0.2}
+  fixed_alpha_small: {algo.alpha: 0.05, algo.probe_every: 0}
+  fixed_alpha: {algo.alpha: 0.2, algo.probe_every: 0}

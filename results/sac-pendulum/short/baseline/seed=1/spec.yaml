@@ -2,9 +2,11 @@ id: sac-pendulum
 description: 'Chapter 10''s SAC runs on Pendulum-v1, small networks and a small buffer
   so that a run takes a minute on one core: the twin-critic measurement (baseline:
   min of two critics; single_critic: the first critic alone in the target and the
-  actor''s loss) and the temperature experiment (baseline: alpha learned towards -|A|;
-  two fixed values). One update is one env step and one gradient step, logged on every
-  update, so the chapter can follow alpha and the batch entropy step by step.
+  actor''s loss; both probe their critics against Monte Carlo returns every 500 steps,
+  probes.csv) and the temperature experiment (baseline: alpha learned towards -|A|;
+  two fixed values, which need no probes). One update is one env step and one gradient
+  step, logged on every update, so the chapter can follow alpha and the batch entropy
+  step by step.
 
   '
 env:
@@ -32,6 +34,7 @@ algo:
   utd: 1.0
   twin: true
   hidden_dtype: float32
+  probe_every: 500
 network:
   hidden:
   - 64
