@@ -1,6 +1,7 @@
 """What a chapter puts on the page besides prose: acbook's real source, and tables, through one path."""
 
 import inspect
+import math
 import numbers
 import re
 from pathlib import Path
@@ -37,7 +38,7 @@ def num(x, spec: str = "") -> str:
     if isinstance(x, bool) or not isinstance(x, numbers.Real):
         raise TypeError(f"num: expected a real number, got {type(x).__name__} {x!r}")
     text = format(x, spec)
-    if text.lstrip().startswith("-") and _rounds_to_zero(text):
+    if text.lstrip().startswith("-") and math.isfinite(x) and _rounds_to_zero(text):
         text = text.replace("-", "", 1)
     return text.replace("-", MINUS)
 

@@ -56,3 +56,7 @@ def test_a_table_shows_a_true_minus_and_the_appendix_too():
              "computed": "-2", "status": "✓"}
     page = every_number([{"chapter": "01", "title": "Recap", "claims": [claim]}]).data
     assert f"lecture {MINUS}2 ± 1e-09 | {MINUS}2 |" in page and "-2" not in page
+
+
+def test_an_infinite_number_keeps_its_sign():
+    assert num(float("-inf")) == "\u2212inf" and num(float("inf")) == "inf"
