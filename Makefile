@@ -49,7 +49,7 @@ book: env
 # One chapter at one profile, through papermill: `make chapter CH=05 PROFILE=short`.
 chapter: env
 	@test -n "$(CH)" || { echo "make chapter: say which, e.g. CH=05"; exit 2; }
-	@src=$$(ls book/$(CH)*.md 2>/dev/null | head -1); \
+	@src=$$(LC_ALL=C ls book/$(CH)*.md 2>/dev/null | head -1); \
 	test -n "$$src" || { echo "make chapter: no book/$(CH)*.md"; exit 2; }; \
 	mkdir -p _build/chapters && name=$$(basename $$src .md) && \
 	$(BIN)/jupytext --quiet --to ipynb -o _build/chapters/$$name.ipynb $$src && \
