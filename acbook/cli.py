@@ -315,7 +315,7 @@ def cmd_report(a: argparse.Namespace) -> int:
         return _err("acbook report needs papermill, jupytext and nbconvert: pip install 'acbook[book]'")
     from papermill.exceptions import PapermillExecutionError
 
-    from acbook.experiments.report import OutsideReport, report
+    from acbook.book.report import OutsideReport, report
 
     from acbook.experiments.signals import Interrupted
 
@@ -695,7 +695,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from acbook.experiments.artifacts import DamagedFile, ResultsWriteError
     from acbook.experiments.handoff import HandoffError
-    from acbook.experiments.report import StaleResults
+    from acbook.book.report import StaleResults
     from acbook.experiments.runner import RunConflict
     from acbook.experiments.signals import Interrupted, exit_code
 

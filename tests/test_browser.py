@@ -11,7 +11,7 @@ least 4.5:1 against the colour behind it (WCAG AA: its colour and opacity compos
 ancestors' backgrounds); no numeric table cell is broken over lines; every code block keeps its
 lines (``white-space: pre``, no wrapped line restarting at column 0); every figure is shown at a
 scale that keeps its tick labels at least 9 CSS px tall (the scale ``book/_ext/acbook_book.py``
-derives from acbook.plots' tick size and DPI); and no page embeds a picture as a ``data:`` URI
+derives from acbook.book.plots' tick size and DPI); and no page embeds a picture as a ``data:`` URI
 (chapter 11's GIFs are files).
 
 The site: ``$ACBOOK_SITE`` (say ``_build/html`` after ``make book``), else a smoke-profile build made

@@ -6,8 +6,8 @@ import torch
 
 import json
 
-import acbook.check as ck
-from acbook.check import ClaimMismatch, begin_chapter, check, checked, claims_checked, differs, summary
+import acbook.book.check as ck
+from acbook.book.check import ClaimMismatch, begin_chapter, check, checked, claims_checked, differs, summary
 
 
 def test_exact_match_renders_both_numbers():
@@ -139,7 +139,7 @@ def test_ledger_records_the_profile(tmp_path, monkeypatch):
 
 
 def test_recorded_reads_a_chapter_of_the_same_profile_only(tmp_path, monkeypatch):
-    from acbook.check import recorded
+    from acbook.book.check import recorded
     monkeypatch.setenv("ACBOOK_LEDGER", str(tmp_path))
     assert recorded("06", "smoke") == (None, "chapter 6 has not run in this build")
     begin_chapter("06", "n-step", profile="smoke")

@@ -1,4 +1,4 @@
-"""acbook.display's picture helpers for chapter 11: the strip re-laid in rows, and the sentence on
+"""acbook.book.display's picture helpers for chapter 11: the strip re-laid in rows, and the sentence on
 where and why a rendered episode ends."""
 
 import io
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from acbook.display import episode_ending, strip_grid
+from acbook.book.display import episode_ending, strip_grid
 
 
 def _strip(colors, w=5, h=3, gap=4) -> bytes:

@@ -1,4 +1,4 @@
-"""acbook.experiments.evidence: smoke trains into a scratch folder, short reads committed results
+"""acbook.book.evidence: smoke trains into a scratch folder, short reads committed results
 and names what is missing, full launches or resumes through the runner."""
 
 from pathlib import Path
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import acbook.experiments.artifacts as ev_artifacts
-import acbook.experiments.evidence as ev
+import acbook.book.evidence as ev
 from acbook.experiments.runner import run_spec
 
 from test_runner import SPEC, write_spec

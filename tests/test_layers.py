@@ -14,7 +14,7 @@ MAX_LINES = 60   # a function's lines, from its def to its last line (the docstr
 NETWORKS = {"nets", "envs", "buffers", "fitting", "configs"}  # fitting: critics fitted to targets (ch. 4-5)
 EXPERIMENT_TOOLS = {"render"}  # acbook.render: a finished run's pictures, beside experiments/
 # used by the chapters, above everything
-BOOK_HELPERS = {"check", "display", "exercises", "exercises_ppo", "plots", "profiles"}
+BOOK_HELPERS = {"book", "exercises"}   # acbook.book: check, display, plots, profiles, evidence, report
 
 
 def layer(module: str) -> int:

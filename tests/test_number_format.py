@@ -1,10 +1,10 @@
-"""acbook.display.num: a format spec applied as Python applies it, with a true minus sign."""
+"""acbook.book.display.num: a format spec applied as Python applies it, with a true minus sign."""
 
 import numpy as np
 import pytest
 import torch
 
-from acbook.display import MINUS, minus, num
+from acbook.book.display import MINUS, minus, num
 
 
 @pytest.mark.parametrize("x, spec", [(-0.5, ".2f"), (-17.0, ".1f"), (-1234.5, ",.1f"), (-3, "d"),
@@ -48,7 +48,7 @@ def test_minus_rewrites_the_signs_of_numbers_only(text, want):
 
 
 def test_a_table_shows_a_true_minus_and_the_appendix_too():
-    from acbook.display import every_number, table
+    from acbook.book.display import every_number, table
 
     md = table(["x", "y"], [["-1.5", "`-1`"]]).data
     assert md.splitlines()[2] == f"| {MINUS}1.5 | `-1` |"

@@ -5,7 +5,7 @@ import numpy as np
 import torch
 from matplotlib.colors import to_rgba
 
-from acbook import plots
+from acbook.book import plots
 
 
 def _lines(fig):

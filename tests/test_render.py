@@ -18,7 +18,7 @@ from PIL import Image
 
 from acbook import policy, render
 from acbook.cli import main
-from acbook.display import rendering
+from acbook.book.display import rendering
 from acbook.experiments import checkpoint, integrity
 from acbook.experiments.aggregate import load_runs
 from acbook.experiments.artifacts import read_json

@@ -49,6 +49,6 @@ def test_a_plot_gets_the_min_width_of_9px_ticks(tmp_path):
     ctx = _context(f'<img alt="a plot" src="../_images/{name}" />')
     ab._plots_readable(app, "book/09_ppo", None, ctx, None)
     scale = ab.MIN_TICK_PX / ab.tick_px_per_png_px()
-    assert ab.tick_px_per_png_px() == 10 * 110 / 72     # acbook.plots: 10 pt ticks at 110 dpi
+    assert ab.tick_px_per_png_px() == 10 * 110 / 72     # acbook.book.plots: 10 pt ticks at 110 dpi
     assert f'class="acbook-plot" style="min-width: {math.ceil(1000 * scale)}px"' in ctx["body"]
     assert math.ceil(1000 * scale) == 590

@@ -1,7 +1,7 @@
 """Sphinx extension for the acbook book: the appendix is read last, page scripts once, the book's CSS.
 
 - "Every number in this book" (``book/numbers``) reads the claims the chapters leave in the ledger
-  (see ``acbook.check``), so it executes after every other page, whatever Sphinx's order.
+  (see ``acbook.book.check``), so it executes after every other page, whatever Sphinx's order.
 - The theme's light/dark mode defaults to "auto" (the reader's system setting) on a first visit.
 - sphinx-thebe adds its configuration script twice (``const THEBE_JS_URL`` declared twice is a
   JavaScript error on every page); each script goes on the page once.
@@ -9,7 +9,7 @@
   are written to ``_images/`` and linked, so the page stays small and the browser loads them as files.
 - A figure (a PNG cell output) is shown at least as large as makes its tick labels
   ``MIN_TICK_PX`` CSS pixels tall: its ``min-width`` is set from the PNG's width and the tick size
-  and DPI ``acbook.plots`` draws at; where that is wider than the column, the figure scrolls
+  and DPI ``acbook.book.plots`` draws at; where that is wider than the column, the figure scrolls
   sideways in its own box (acbook.css) instead of shrinking.
 - Each page's ``.ipynb`` download is the executed notebook made readable in Jupyter
   (``notebook_download.py``).
@@ -70,11 +70,11 @@ def _images_as_files(app, pagename, templatename, context, doctree):
 
 def tick_px_per_png_px() -> float:
     """Tick label height in PNG pixels of an acbook figure: the tick font size (points) that
-    acbook.plots' style sets, at the DPI its Plot renders with."""
+    acbook.book.plots' style sets, at the DPI its Plot renders with."""
     from matplotlib import rcParams
     from matplotlib.font_manager import FontProperties
 
-    import acbook.plots as plots   # sets the book's style
+    import acbook.book.plots as plots   # sets the book's style
 
     points = FontProperties(size=rcParams["xtick.labelsize"]).get_size_in_points()
     return points * inspect.signature(plots.Plot).parameters["dpi"].default / 72

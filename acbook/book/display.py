@@ -17,7 +17,9 @@ def show_source(obj):
         line = inspect.getsourcelines(obj)[1]
     except (OSError, TypeError):  # pragma: no cover
         line = 1
-    where = f"acbook/{path.name}" if path.parent.name == "acbook" else path.name
+    package = Path(__file__).resolve().parents[1]           # acbook/
+    where = (f"acbook/{path.resolve().relative_to(package).as_posix()}"
+             if path.resolve().is_relative_to(package) else path.name)
     name = getattr(obj, "__qualname__", getattr(obj, "__name__", where))
     return Markdown(f"*`{name}` — from `{where}`, line {line}:*\n\n```python\n{src.rstrip()}\n```")
 
@@ -117,13 +119,15 @@ def rendering(spec_id: str, profile: str, variant: str = "baseline", seed: int =
 
     from IPython.display import HTML, Markdown
 
-    name = f"{spec_id}/{profile}/{variant}/seed={seed}"
+    from acbook.experiments.layout import RunPath
+
+    name = RunPath(spec_id, profile, variant, seed, Path()).name
     try:
         from acbook.experiments import integrity
         from acbook.experiments.artifacts import read_json
         from acbook.paths import results_dir
 
-        run_dir = Path(results if results is not None else results_dir()) / spec_id / profile / variant / f"seed={seed}"
+        run_dir = RunPath(spec_id, profile, variant, seed, Path(results if results is not None else results_dir())).dir
         folder, make = run_dir / integrity.RENDER_DIR, integrity.render_command(run_dir)
         why = None
         if not (folder / integrity.RENDER_INFO).is_file():

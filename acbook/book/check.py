@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from acbook.display import minus
+from acbook.book.display import minus
 
 __all__ = ["Claim", "ClaimMismatch", "check", "differs", "claims_checked", "begin_chapter", "checked",
            "summary", "ledger_dir", "ledgers", "recorded", "CATEGORIES"]
