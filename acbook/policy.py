@@ -85,12 +85,8 @@ def save(path: str | Path, learner) -> None:
     norm = _envs.find_wrapper(learner.loop.env, gym.wrappers.vector.NormalizeObservation)
     state = learner.policy_state()
     env = learner.env_config.model_dump()
-    obs_rms = None if norm is None else {"mean": torch.as_tensor(norm.obs_rms.mean),
-                                         "var": torch.as_tensor(norm.obs_rms.var),
-                                         "count": float(norm.obs_rms.count)}
-    space = learner.loop.env.single_action_space
-    action = ({"n": int(space.n)} if isinstance(space, gym.spaces.Discrete) else
-              {"low": torch.as_tensor(space.low), "high": torch.as_tensor(space.high)})
+    obs_rms = None if norm is None else _rms(norm.obs_rms)
+    action = _action(learner.loop.env.single_action_space)
     obs_dim = int(np.prod(learner.loop.env.single_observation_space.shape))
     blob = {"format": FORMAT, "kind": state["kind"], "network": state["network"], "params": state["params"],
             "obs_dim": obs_dim, "action": action, "env": env, "obs_rms": obs_rms}
@@ -98,6 +94,17 @@ def save(path: str | Path, learner) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     torch.save(blob, tmp)
     os.replace(tmp, path)   # a reader sees the old file or the new one, never half of one
+
+
+def _rms(rms) -> dict:
+    """A running mean/variance (gymnasium's RunningMeanStd) as a policy file stores it."""
+    return {"mean": torch.as_tensor(rms.mean), "var": torch.as_tensor(rms.var), "count": float(rms.count)}
+
+
+def _action(space) -> dict:
+    """An action space as a policy file stores it: ``n`` of a discrete one, the box's bounds."""
+    return ({"n": int(space.n)} if isinstance(space, gym.spaces.Discrete) else
+            {"low": torch.as_tensor(space.low), "high": torch.as_tensor(space.high)})
 
 
 def load(path: str | Path) -> Policy:
@@ -136,12 +143,8 @@ def from_checkpoint(state: dict, spec) -> Policy:
     if rms is None and spec.env.normalize_obs:
         raise ValueError(f"checkpoint of {spec.env.id}: its observation statistics are inside a pickled env "
                          "snapshot, which is not read here; the seed's policy file has them")
-    obs_rms = None if rms is None else {"mean": torch.as_tensor(rms.mean), "var": torch.as_tensor(rms.var),
-                                        "count": float(rms.count)}
-    action = ({"n": int(space.n)} if isinstance(space, gym.spaces.Discrete) else
-              {"low": torch.as_tensor(space.low), "high": torch.as_tensor(space.high)})
-    blob = {"kind": kind, "network": network, "params": params, "obs_dim": obs_dim, "action": action,
-            "env": spec.env.model_dump(), "obs_rms": obs_rms}
+    blob = {"kind": kind, "network": network, "params": params, "obs_dim": obs_dim, "action": _action(space),
+            "env": spec.env.model_dump(), "obs_rms": None if rms is None else _rms(rms)}
     return _from_blob(blob, f"checkpoint of {spec.env.id}")
 
 
