@@ -4,7 +4,7 @@ It follows the learner contract without envs or networks: each update draws rewa
 numpy Generator and moves a torch parameter with a torch Generator, so a resumed run is
 equal to an uninterrupted one only if both RNG states travel in the checkpoint.
 
-Test knobs (class attributes, or environment variables for subprocesses):
+Test knobs (class attributes, or environment variables, read when a learner is built):
   nan_at  / ACBOOK_FAKE_NAN_AT  : raise FloatingPointError at this update
   sleep   / ACBOOK_FAKE_SLEEP   : seconds to sleep in each update (to kill a run mid-way)
 """
@@ -19,12 +19,17 @@ import torch
 
 
 class FakeLearner:
-    nan_at: int | None = int(os.environ["ACBOOK_FAKE_NAN_AT"]) if os.environ.get("ACBOOK_FAKE_NAN_AT") else None
-    sleep: float = float(os.environ.get("ACBOOK_FAKE_SLEEP", "0"))
+    nan_at: int | None = None
+    sleep: float = 0.0
     closed = 0
 
     def __init__(self, spec, seed: int):
         self.spec, self.seed = spec, seed
+        # the environment, read when a learner is built (a test may set it for one in-process command)
+        if os.environ.get("ACBOOK_FAKE_NAN_AT"):
+            self.nan_at = int(os.environ["ACBOOK_FAKE_NAN_AT"])
+        if float(os.environ.get("ACBOOK_FAKE_SLEEP", "0")):
+            self.sleep = float(os.environ["ACBOOK_FAKE_SLEEP"])
         self.n_envs, self.T = spec.env.num_envs, spec.algo.rollout_steps
         self.rng = np.random.default_rng(seed)
         self.gen = torch.Generator().manual_seed(seed)

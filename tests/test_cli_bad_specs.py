@@ -1,21 +1,20 @@
 """Issue 24, probes 6 and 7: inputs that raised tracebacks now get a message naming the file, through
-the real command (python -m acbook): a binary spec file, `render` of a CartPole run, and a YAML
+the CLI's entry point (acbook.cli.main, in this process): a binary spec file, `render` of a CartPole run, and a YAML
 nested 5,000 levels deep in specs/, which `validate` refuses by name while `stale` skips it (named)
 and every other spec in the folder still validates and runs."""
 
 import subprocess
-import sys
 from pathlib import Path
 
 from acbook.experiments.runner import run_seed
 
-from killing import cli_env
+from inproc import run_cli
 from test_runner import smoke, write_spec
 
 
 def acbook(*args, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "acbook", *map(str, args)], cwd=cwd, capture_output=True,
-                          text=True, timeout=300, env={**cli_env(), "ACBOOK_ROOT": str(cwd)})
+    """``acbook ARGS`` in the project ``cwd``, through the CLI's entry point in this process."""
+    return run_cli(*args, cwd=cwd, env={"ACBOOK_ROOT": str(cwd)})
 
 
 def clean(p: subprocess.CompletedProcess) -> str:

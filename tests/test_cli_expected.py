@@ -1,5 +1,5 @@
-"""Issue 23, item 8: the CLI people expect, each through the real command (python -m acbook) in a
-subprocess: --version, help with a purpose, an example and every default, `list`, `config`, `--set`
+"""Issue 23, item 8: the CLI people expect, each through the CLI's own entry point
+(`acbook.cli.main`, in this process; `test_cli.py` starts the real `python -m acbook`): --version, help with a purpose, an example and every default, `list`, `config`, `--set`
 on config, run and sweep (a variant of its own, recorded in run.json, the spec's own results
 untouched), a missing spec name that suggests the file in specs/, and a missing results folder
 named as such with the user's own --results in the command it suggests."""
@@ -7,7 +7,6 @@ named as such with the user's own --results in the command it suggests."""
 import json
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -18,7 +17,7 @@ from acbook.cli import build_parser
 from acbook.experiments.spec import _NAME, parse_spec, parse_sets, resolve, set_variant_name
 
 from conftest import FAKE
-from killing import cli_env
+from inproc import run_cli
 from test_runner import SPEC, write_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,14 +25,8 @@ COMMANDS = ("list", "validate", "config", "run", "handoff", "sweep", "report", "
 
 
 def acbook_cli(*args, cwd: Path, root: Path | None = None) -> subprocess.CompletedProcess:
-    """``python -m acbook ARGS`` in ``cwd``; ``root``: the project ($ACBOOK_ROOT), default this checkout."""
-    env = cli_env(**({"ACBOOK_ROOT": str(root)} if root is not None else {}))
-    if root is None:
-        env.pop("ACBOOK_ROOT", None)
-    p = subprocess.run([sys.executable, "-m", "acbook", *map(str, args)], cwd=cwd, capture_output=True, text=True,
-                       timeout=300, env=env)
-    assert "Traceback" not in p.stderr, p.stderr
-    return p
+    """``acbook ARGS`` in ``cwd``, in this process; ``root``: the project ($ACBOOK_ROOT), default this checkout."""
+    return run_cli(*args, cwd=cwd, env={"ACBOOK_ROOT": str(root) if root is not None else None})
 
 
 def project(tmp_path: Path, spec: dict = SPEC) -> Path:

@@ -10,19 +10,22 @@ import shutil
 import subprocess
 import sys
 
+from pathlib import Path
+
 import pytest
 
 from acbook.experiments.runner import lock_path, run_seed
 
 from conftest import FAKE
+from inproc import run_cli
 from killing import cli_env, start
 from test_runner import SPEC, smoke, write_spec
 
 
 def cli(*args, **env):
-    proc = start(args[0], args[1:], **env)
-    out, err = proc.communicate(timeout=120)
-    return proc.returncode, out, err
+    """``acbook ARGS`` through the CLI's entry point in this process: (exit status, stdout, stderr)."""
+    p = run_cli(*args, cwd=Path.cwd(), env=env)
+    return p.returncode, p.stdout, p.stderr
 
 
 def finished(tmp_path, seeds=(0, 1)):

@@ -1,5 +1,5 @@
 """Issue 23, item 8: every command that specs/README.md's examples show names a spec that exists and
-runs, through the real command (python -m acbook). The cheap ones (list, validate, config, stale,
+runs, through the CLI's entry point (acbook.cli.main, in this process). The cheap ones (list, validate, config, stale,
 --version, each command's --help) run as written; the runs and what reads their results run in the
 slow tier at the smoke profile, with --results in a temporary folder (before: the examples named
 specs/cartpole-ac.yaml, which does not exist)."""
@@ -7,14 +7,13 @@ specs/cartpole-ac.yaml, which does not exist)."""
 import re
 import shlex
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from acbook.cli import build_parser
 
-from killing import cli_env
+from inproc import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 CHEAP = ("list", "validate", "config", "stale", "--version")
@@ -33,12 +32,8 @@ def examples() -> list[list[str]]:
 
 
 def acbook(*args, cwd: Path = ROOT) -> subprocess.CompletedProcess:
-    env = cli_env()
-    env.pop("ACBOOK_ROOT", None)
-    p = subprocess.run([sys.executable, "-m", "acbook", *map(str, args)], cwd=cwd, capture_output=True, text=True,
-                       timeout=600, env=env)
-    assert "Traceback" not in p.stderr, (args, p.stderr)
-    return p
+    """``acbook ARGS`` in this checkout, through the CLI's entry point in this process."""
+    return run_cli(*args, cwd=cwd, env={"ACBOOK_ROOT": None})
 
 
 def test_the_examples_name_specs_that_exist_and_parse():

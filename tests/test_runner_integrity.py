@@ -16,14 +16,15 @@ from acbook.experiments.runner import run_seed
 from acbook.experiments.spec import load_spec, resolve
 
 from conftest import FAKE
+from inproc import run_cli
 from killing import start
 from test_runner import SPEC, smoke, write_spec
 
 
 def cli(*args, **env):
-    proc = start(args[0], args[1:], **env)
-    out, err = proc.communicate(timeout=120)
-    return proc.returncode, out, err
+    """``acbook ARGS`` through the CLI's entry point in this process: (exit status, stdout, stderr)."""
+    p = run_cli(*args, cwd=Path.cwd(), env=env)
+    return p.returncode, p.stdout, p.stderr
 
 
 def finished(tmp_path, seeds=(0,)):

@@ -1,8 +1,8 @@
 """What a spec, a results folder, a checkpoint or a flag can make acbook do: never run code.
 
 A results folder may come from anyone (a clone, a handoff, an archive), so every probe here plants
-its input where acbook reads it and drives the real command (``python -m acbook`` in its own
-process). A planted payload, when unpickled or imported, creates a marker file; the marker must
+its input where acbook reads it and drives the command (its entry point `acbook.cli.main`; ``python -m
+acbook`` in a fresh process where a planted module must not be imported). A planted payload, when unpickled or imported, creates a marker file; the marker must
 never appear, and the command must say in one line which file it refused.
 """
 
@@ -24,6 +24,7 @@ from acbook.experiments.runner import run_seed
 from acbook.experiments.spec import load_spec, resolve
 from acbook.paths import repo_root
 
+from inproc import run_cli
 from killing import cli_env
 from test_runner import SPEC, csvs, smoke, write_spec
 import test_warm_start
@@ -42,11 +43,13 @@ class Payload:
 
 
 def acbook(*args, cwd: Path, path: Path | None = None, **env) -> subprocess.CompletedProcess:
-    """``python -m acbook ARGS`` in ``cwd``, the project root (so default results stay there); the
-    test learners (and ``path``, if given) importable."""
+    """``acbook ARGS`` in ``cwd``, the project root (so default results stay there). With ``path``
+    (a folder a planted module must not be imported from) it is ``python -m acbook`` in a fresh
+    process, where nothing is imported yet; otherwise the CLI's entry point in this process."""
+    if path is None:
+        return run_cli(*args, cwd=cwd, env={"ACBOOK_ROOT": str(cwd), **env})
     e = {**cli_env(), "ACBOOK_ROOT": str(cwd), **env}
-    if path is not None:
-        e["PYTHONPATH"] = os.pathsep.join([str(path), e["PYTHONPATH"]])
+    e["PYTHONPATH"] = os.pathsep.join([str(path), e["PYTHONPATH"]])
     return subprocess.run([sys.executable, "-m", "acbook", *map(str, args)], cwd=cwd, env=e,
                           capture_output=True, text=True, timeout=600)
 
