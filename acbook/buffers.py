@@ -176,7 +176,7 @@ class ReplayBuffer:
 
     def arrays(self) -> dict[str, torch.Tensor]:
         """The storage tensors by name (the large part of a checkpoint, not copies), which the
-        runner writes and reads back in place (:mod:`acbook.experiments.checkpoint`)."""
+        runner writes and reads back in place (:mod:`acbook.experiments.run.checkpoint`)."""
         return {name: getattr(self, name) for name in _ARRAYS}
 
     def state_dict(self) -> dict:

@@ -70,7 +70,7 @@ def _spec_hint(path: str) -> str:
 def _load(path: str):
     """A spec file, refused if another file in its folder has the same id; a path that names no
     file gets the spec in specs/ it probably meant."""
-    from acbook.experiments.catalog import duplicate_id_error
+    from acbook.experiments.spec.catalog import duplicate_id_error
 
     if not Path(path).exists() and (hint := _spec_hint(path)):
         raise SpecError([("", f"no such spec file: {path}{hint}")], path)
@@ -107,7 +107,7 @@ def _summary(results: list, total: int) -> str:
 
 
 def _stopped(results: list, total: int) -> int:
-    from acbook.experiments import signals
+    from acbook.experiments.run import signals
 
     sig = signals.requested() or signal.SIGINT
     todo = [r.run_dir for r in results if r.status in ("interrupted", "not started", "failed")]
@@ -132,7 +132,7 @@ def _note_emulation(every: dict, profile: str, variants) -> None:
 
 def _learner_refused(a: argparse.Namespace) -> int | None:
     """Exit code 2 with one line if ``--learner`` cannot run (checked before any run folder is touched)."""
-    from acbook.experiments.algos import LearnerError, learner_class
+    from acbook.experiments.spec.algos import LearnerError, learner_class
 
     if a.learner is None:
         return None
@@ -145,8 +145,8 @@ def _learner_refused(a: argparse.Namespace) -> int | None:
 
 
 def cmd_run(a: argparse.Namespace) -> int:
-    from acbook.experiments import signals
-    from acbook.experiments.runner import RunResult, check_run_dir, run_dir_for, run_seed
+    from acbook.experiments.run import signals
+    from acbook.experiments.run import RunResult, check_run_dir, run_dir_for, run_seed
 
     if (refused := _learner_refused(a)) is not None:
         return refused
@@ -197,8 +197,8 @@ def _set_variant(variant: str, sets: dict) -> tuple[str, dict | None]:
 
 
 def cmd_config(a: argparse.Namespace) -> int:
-    from acbook.experiments.layout import seed_folder
-    from acbook.experiments.runner import run_dir_for
+    from acbook.experiments.run import run_dir_for
+    from acbook.experiments.store.layout import seed_folder
 
     sf = _load(a.spec)
     sets = parse_sets(a.set)
@@ -213,7 +213,7 @@ def cmd_config(a: argparse.Namespace) -> int:
 
 
 def cmd_list(a: argparse.Namespace) -> int:
-    from acbook.experiments.catalog import load_all
+    from acbook.experiments.spec.catalog import load_all
     from acbook.paths import repo_root
 
     root = Path(a.root) if a.root is not None else repo_root()
@@ -250,7 +250,7 @@ def _no_results(a: argparse.Namespace, spec_id: str, what: str, purpose: str) ->
     """Exit 1 with one line when ``<results>/<id>/<profile>/`` holds no run (the folder missing, or
     no run.json in it), naming the folder and the sweep that makes it, with the user's --results."""
     runs = Path(_results(a)) / spec_id / a.profile
-    from acbook.experiments.layout import SEED_GLOB
+    from acbook.experiments.store.layout import SEED_GLOB
 
     if any(runs.glob(f"*/{SEED_GLOB}/run.json")):
         return None
@@ -261,8 +261,7 @@ def _no_results(a: argparse.Namespace, spec_id: str, what: str, purpose: str) ->
 
 
 def cmd_handoff(a: argparse.Namespace) -> int:
-    from acbook.experiments import handoff
-    from acbook.experiments.runner import run_dir_for
+    from acbook.experiments.run import handoff, run_dir_for
 
     spec = resolve(_load(a.spec), a.profile, a.variant)
     results = _results(a)
@@ -276,7 +275,7 @@ def cmd_handoff(a: argparse.Namespace) -> int:
 
 
 def cmd_sweep(a: argparse.Namespace) -> int:
-    from acbook.experiments import signals
+    from acbook.experiments.run import signals
     from acbook.experiments.sweep import sweep
 
     if (refused := _learner_refused(a)) is not None:
@@ -317,7 +316,7 @@ def cmd_report(a: argparse.Namespace) -> int:
 
     from acbook.book.report import OutsideReport, report
 
-    from acbook.experiments.signals import Interrupted
+    from acbook.experiments.run.signals import Interrupted
 
     def stop(signum, frame):   # as Ctrl-C: the staging folder goes, the previous report stays
         raise Interrupted(signum)
@@ -342,7 +341,7 @@ def cmd_report(a: argparse.Namespace) -> int:
 
 
 def cmd_stale(a: argparse.Namespace) -> int:
-    from acbook.experiments.staleness import stale_results
+    from acbook.experiments.store.staleness import stale_results
     from acbook.paths import repo_root
 
     root = a.root if a.root is not None else repo_root()
@@ -362,7 +361,7 @@ def cmd_stale(a: argparse.Namespace) -> int:
 def cmd_verify(a: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from acbook.experiments.verify import verify
+    from acbook.experiments.store.verify import verify
 
     sf = _load(a.spec)
     resolve(sf, a.profile)
@@ -373,7 +372,7 @@ def cmd_verify(a: argparse.Namespace) -> int:
         word = ("identical" if v.identical else "rounding") if v.same else "DIFFERS"
         print(f"{word:<9} {v.run_dir}: {v.detail}", flush=True)
 
-    from acbook.experiments.signals import Interrupted
+    from acbook.experiments.run.signals import Interrupted
 
     def stop(signum, frame):   # a rerun has nothing worth keeping: stop now, and remove the scratch on the way
         raise Interrupted(signum)
@@ -408,7 +407,7 @@ def _sizeless(env_id: str) -> bool:
 
 def cmd_render(a: argparse.Namespace) -> int:
     from acbook import render
-    from acbook.experiments.runner import run_dir_for
+    from acbook.experiments.run import run_dir_for
 
     if (refused := _learner_refused(a)) is not None:
         return refused
@@ -423,7 +422,7 @@ def cmd_render(a: argparse.Namespace) -> int:
     except (render.NotRenderable, render.RenderUnavailable) as e:
         msg = str(e)
         if a.results is not None:   # the command it suggests, with the user's own --results
-            from acbook.experiments.integrity import render_command
+            from acbook.experiments.store.integrity import render_command
 
             cmd = render_command(run_dir, "run")
             msg = msg.replace(f"`{cmd}`", f"`{cmd} --results {shlex.quote(str(a.results))}`")
@@ -487,7 +486,7 @@ def _version_text() -> str:
     """'acbook 0.1.0 (git <commit>, clean)': the package version and, in a git checkout, the commit and
     whether the code differs from it, as run.json's provenance records them."""
     import acbook
-    from acbook.experiments.artifacts import git_state
+    from acbook.experiments.store import git_state
 
     line = f"acbook {acbook.__version__}"
     git = git_state(Path(acbook.__file__).resolve().parent.parent)   # the checkout provenance() reads
@@ -693,11 +692,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from acbook.experiments.artifacts import DamagedFile, ResultsWriteError
-    from acbook.experiments.handoff import HandoffError
     from acbook.book.report import StaleResults
-    from acbook.experiments.runner import RunConflict
-    from acbook.experiments.signals import Interrupted, exit_code
+    from acbook.experiments.run import RunConflict
+    from acbook.experiments.run.handoff import HandoffError
+    from acbook.experiments.run.signals import Interrupted, exit_code
+    from acbook.experiments.store import DamagedFile, ResultsWriteError
 
     args = build_parser().parse_args(argv)
     try:

@@ -41,7 +41,7 @@ def _trimmed(x: torch.Tensor, cut: int) -> float:
 def check_interquartile_mean(fn, quiet: bool = False) -> Verdict:
     """Chapter 11. ``fn(scores [n]) -> float``: the 25% trimmed mean, floor(n/4) scores cut from
     each end of the sorted scores and the rest averaged (scipy.stats.trim_mean(x, 0.25), the
-    convention of :func:`acbook.experiments.aggregate.iqm`)."""
+    convention of :func:`acbook.experiments.stats.iqm`)."""
     data = [
         ("one seed", [7.0]),
         ("three seeds: floor(3/4) = 0, nothing is cut", [3.0, 10.0, 50.0]),

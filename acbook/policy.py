@@ -122,7 +122,7 @@ def load(path: str | Path) -> Policy:
 
 
 def from_checkpoint(state: dict, spec) -> Policy:
-    """The policy inside a run's checkpoint ``state`` (as ``acbook.experiments.checkpoint.load``
+    """The policy inside a run's checkpoint ``state`` (as ``acbook.experiments.run.checkpoint.load``
     returns it; ``spec``: the run's resolved spec), for a seed that has not finished yet: the
     :class:`Policy` its policy file would hold at that update. See chapter 11."""
     learner = state["learner"]

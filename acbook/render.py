@@ -10,7 +10,7 @@ deterministic action of π in every state; its return is the raw episode return.
 in one sync copy of gymnasium's env of the same id (EnvPool's physics differs slightly: see
 :mod:`acbook.envs`). ``acbook render`` writes the pictures and ``render.json`` into
 ``<run dir>/render/``, small files committed beside the run's CSVs (checked by
-:func:`acbook.experiments.integrity.render_damage`).
+:func:`acbook.experiments.store.integrity.render_damage`).
 
 Headless machines render through EGL: importing this module sets ``MUJOCO_GL=egl`` unless it is
 set or no libEGL is installed (MuJoCo picks its GL backend when it is first imported, and a backend
@@ -34,9 +34,11 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from acbook.experiments import checkpoint, integrity  # noqa: E402
-from acbook.experiments.artifacts import DamagedFile, atomic_write, now, provenance, read_json, write_json  # noqa: E402
-from acbook.experiments.layout import RunPath  # noqa: E402
+from acbook.experiments.run import checkpoint  # noqa: E402
+
+from acbook.experiments.store import integrity
+from acbook.experiments.store import DamagedFile, atomic_write, now, provenance, read_json, write_json  # noqa: E402
+from acbook.experiments.store.layout import RunPath  # noqa: E402
 
 NEEDS = "headless rendering needs EGL (Debian: libegl1 and libgl1) and MUJOCO_GL=egl set before mujoco is imported"
 
@@ -155,7 +157,7 @@ def rebuild_learner(spec, info: dict, state: dict, learner: str | None = None, c
     """The run's learner at its final checkpoint, on the CPU, gymnasium sync envs, small state only.
     ``learner``: the "module:Class" a run of another learner was made with (:func:`learner_name`);
     ``ckpt``: the checkpoint file that ``state`` came from, named by a DamagedFile."""
-    from acbook.experiments.algos import learner_class
+    from acbook.experiments.spec.algos import learner_class
 
     env = spec.env.model_copy(update={"backend": "gymnasium", "vectorization": "sync"})
     train = spec.train.model_copy(update={"device": "cpu", "warm_start": None})

@@ -3,7 +3,7 @@ modules import the helpers beside them (fake_learner, killing) without touching 
 
 import pytest
 
-from acbook.experiments import algos
+from acbook.experiments.spec import algos
 
 FAKE = "fake_learner:FakeLearner"
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.stats import trim_mean
 
-import acbook.experiments.aggregate as agg
+import acbook.experiments.stats as agg
 
 
 @pytest.mark.parametrize("n", range(1, 13))

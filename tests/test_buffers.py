@@ -138,7 +138,7 @@ def test_capacity_rounds_to_num_envs_and_rejects_bad_input():
 
 def restored(a: ReplayBuffer) -> ReplayBuffer:
     """A fresh buffer given ``a``'s arrays and state as the runner's checkpoint restores them
-    (:mod:`acbook.experiments.checkpoint`): the arrays read back in place, then the small state."""
+    (:mod:`acbook.experiments.run.checkpoint`): the arrays read back in place, then the small state."""
     b = cartpole_buffer(a.capacity)
     for name, t in b.arrays().items():
         t.copy_(a.arrays()[name])

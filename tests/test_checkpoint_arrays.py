@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 import torch
 
-from acbook.experiments import checkpoint
-from acbook.experiments.artifacts import DamagedFile
+from acbook.experiments.run import checkpoint
+from acbook.experiments.store import DamagedFile
 
 import buffer_learner
 from killing import cli_env
@@ -30,8 +30,7 @@ RUN = textwrap.dedent("""
     import json, resource, sys
     import torch
     torch.set_num_threads(1)
-    from acbook.experiments import signals
-    from acbook.experiments.runner import run_seed
+    from acbook.experiments.run import run_seed, signals
     from acbook.experiments.spec import load_spec, resolve
     import buffer_learner  # noqa: F401  (imported before the baseline is taken)
     spec_path, results = sys.argv[1:3]

@@ -6,7 +6,7 @@ and every other spec in the folder still validates and runs."""
 import subprocess
 from pathlib import Path
 
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 
 from inproc import run_cli
 from test_runner import smoke, write_spec

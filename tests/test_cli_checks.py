@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from acbook.cli import main
-from acbook.experiments.artifacts import read_json, write_json
-from acbook.experiments.integrity import checksums
+from acbook.experiments.store import read_json, write_json
+from acbook.experiments.store.integrity import checksums
 
 from test_runner import SPEC, smoke, write_spec
 
@@ -195,7 +195,7 @@ def test_verify_on_the_committed_runs_kernels_wants_every_byte(project, capsys):
 def test_verify_stops_at_the_first_resume_of_an_env_that_resumes_approximately(tmp_path):
     from types import SimpleNamespace as NS
 
-    from acbook.experiments.verify import exact_until
+    from acbook.experiments.store.verify import exact_until
 
     (tmp_path / "updates.csv").write_text("update,env_step\n3,30\n6,60\n9,90\n")
     info = {"resumed": [{"update": 7}, {"update": 9}]}
@@ -219,7 +219,7 @@ def test_verify_refuses_what_it_cannot_verify(project, capsys):
 
 
 def test_ray_tasks_ask_for_what_the_spec_needs():
-    from acbook.experiments.ray_backend import task_resources
+    from acbook.experiments.sweep.ray_backend import task_resources
 
     cpu = smoke()
     assert task_resources(cpu) == {"num_cpus": 1.0, "num_gpus": 0.0}
@@ -232,8 +232,8 @@ def test_ray_tasks_ask_for_what_the_spec_needs():
 
 
 def test_ray_tasks_ask_for_the_threads_the_spec_sets():
-    from acbook.experiments.ray_backend import task_resources
     from acbook.experiments.spec import load_spec, resolve
+    from acbook.experiments.sweep.ray_backend import task_resources
 
     humanoid = resolve(load_spec("specs/ppo-humanoid.yaml"), "full")   # train.threads 2, EnvPool env.threads 2
     assert task_resources(humanoid)["num_cpus"] == 2.0

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from acbook.experiments.runner import lock_path, run_seed
+from acbook.experiments.run import lock_path, run_seed
 
 from conftest import FAKE
 from inproc import run_cli

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 
 from killing import cli_env, group_pids
 from test_runner import SPEC, smoke, write_spec

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve
 
 from killing import TESTS
@@ -24,7 +24,7 @@ from test_runner import SPEC, write_spec
 
 LONG = dict(SPEC, train={"total_steps": 3000, "checkpoint_every": 7, "log_every": 3}, seeds=[0])
 HOOK = '''
-from acbook.experiments import algos
+from acbook.experiments.spec import algos
 algos.ALGORITHMS["actor_critic"] = algos.Algorithm(algos.ALGORITHMS["actor_critic"].section, "fake_learner:FakeLearner")
 '''
 

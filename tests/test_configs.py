@@ -10,8 +10,8 @@ import torch
 import yaml
 
 from acbook.configs import EnvConfig, NetworkConfig
-from acbook.experiments.algos import ALGORITHMS, learner_class
 from acbook.experiments.spec import parse_spec, resolve
+from acbook.experiments.spec.algos import ALGORITHMS, learner_class
 from acbook.learners.a2c import A2CConfig, ActorCritic
 from acbook.learners.ppo import PPO, PPOConfig
 from acbook.learners.sac import SAC, SACConfig

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import acbook.experiments.artifacts as ev_artifacts
+import acbook.experiments.store as ev_artifacts
 import acbook.book.evidence as ev
-from acbook.experiments.runner import run_spec
+from acbook.experiments.run import run_spec
 
 from test_runner import SPEC, write_spec
 
@@ -141,7 +141,7 @@ def test_so_far_reads_another_results_root(project, tmp_path, monkeypatch):
 def test_eval_readings_of_an_unfinished_run(project, tmp_path, monkeypatch):
     """aggregate.eval_at reads a point only once the run has evaluated there; eval_curve against
     seconds leaves out an evaluation logged before the update row that would time it."""
-    from acbook.experiments import aggregate as agg
+    from acbook.experiments import stats as agg
 
     spec = ev.resolve(ev.load_spec(project), "full")
     ev.run_seed(spec, 0, profile="full", results=tmp_path / "results", stop_at=1000, progress=False)

@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 
 from acbook.cli import main
-from acbook.experiments import handoff
-from acbook.experiments.artifacts import read_csv
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import handoff
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve
+from acbook.experiments.store import read_csv
 
 SAC = "specs/sac-humanoid.yaml"
 

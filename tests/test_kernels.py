@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from acbook import kernels
-from acbook.experiments.verify import rounding_horizon
+from acbook.experiments.store.verify import rounding_horizon
 
 
 def test_cpu_kernels_name_torchs_capability():

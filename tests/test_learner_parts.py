@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import torch
 
-from acbook.experiments.algos import ALGORITHMS, learner_class
 from acbook.experiments.spec import Spec
+from acbook.experiments.spec.algos import ALGORITHMS, learner_class
 from acbook.learners.base import Learner, resolve_device
 from acbook.learners.rng import derived_seed, seeded
 from acbook.learners.rollout import EnvLoop

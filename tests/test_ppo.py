@@ -194,7 +194,7 @@ def test_epoch_log_matches_a_direct_count_on_the_batch():
 
 
 def test_train_threads_while_learning_and_one_thread_while_collecting(tmp_path):
-    from acbook.experiments.runner import run_seed
+    from acbook.experiments.run import run_seed
 
     d = spec_dict()
     d["train"] = {"total_steps": 64, "threads": 2}

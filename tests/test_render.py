@@ -17,14 +17,15 @@ import torch
 from PIL import Image
 
 from acbook import policy, render
-from acbook.cli import main
 from acbook.book.display import rendering
-from acbook.experiments import checkpoint, integrity
-from acbook.experiments.aggregate import load_runs
-from acbook.experiments.artifacts import read_json
-from acbook.experiments.runner import run_seed
+from acbook.cli import main
+from acbook.experiments.run import checkpoint
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve
-from acbook.experiments.staleness import stale_results
+from acbook.experiments.stats import load_runs
+from acbook.experiments.store import integrity
+from acbook.experiments.store import read_json
+from acbook.experiments.store.staleness import stale_results
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "specs" / "ppo-hopper.yaml"
@@ -130,7 +131,7 @@ def test_a_changed_picture_is_stale_and_shown_as_a_note(project, tmp_path):
 
 @pytest.mark.slow
 def test_verify_reruns_a_rendered_seed_as_any_other(project, tmp_path):
-    from acbook.experiments.verify import verify_seed
+    from acbook.experiments.store.verify import verify_seed
 
     root, run_dir = project
     if not (run_dir / "render" / "render.json").is_file():

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from acbook.experiments.staleness import stale_results
+from acbook.experiments.store.staleness import stale_results
 
 ROOT = Path(__file__).parent.parent
 

@@ -5,7 +5,7 @@ import json
 import pytest
 
 from acbook.cli import main
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve
 
 pytest.importorskip("envpool")

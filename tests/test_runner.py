@@ -8,11 +8,11 @@ import pytest
 import torch
 import yaml
 
-from acbook.experiments import runner
-from acbook.experiments.artifacts import CsvLog, atomic_write_text, read_csv, read_json
-from acbook.experiments.staleness import stale_results
-from acbook.experiments.runner import RunConflict, run_seed
+from acbook.experiments import run as runner
+from acbook.experiments.run import RunConflict, run_seed
 from acbook.experiments.spec import load_spec, parse_spec, resolve
+from acbook.experiments.store import CsvLog, atomic_write_text, read_csv, read_json
+from acbook.experiments.store.staleness import stale_results
 
 import fake_learner
 from conftest import FAKE
@@ -69,7 +69,7 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
         f.write("half")
         raise Boom
 
-    from acbook.experiments.artifacts import atomic_write
+    from acbook.experiments.store import atomic_write
 
     with pytest.raises(Boom):
         atomic_write(path, bad, mode="w")

@@ -1,4 +1,4 @@
-"""acbook.experiments.aggregate: IQM, stratified bootstrap, probability of improvement, learning curves,
+"""acbook.experiments.stats: IQM, stratified bootstrap, probability of improvement, learning curves,
 wall-clock times.
 
 Expected values are worked by hand or by a plain loop written here.
@@ -9,16 +9,16 @@ import itertools
 import numpy as np
 import pytest
 
-from acbook.experiments.aggregate import (
-    iqm,
-    iqm_ci,
-    learning_curves,
-    plot_curves,
-    probability_of_improvement,
-    probability_of_improvement_ci,
-    stratified_bootstrap,
-    wall_clock,
-)
+from acbook.experiments.stats import (
+                                      iqm,
+                                      iqm_ci,
+                                      learning_curves,
+                                      plot_curves,
+                                      probability_of_improvement,
+                                      probability_of_improvement_ci,
+                                      stratified_bootstrap,
+                                      wall_clock,
+                                      )
 
 
 @pytest.mark.parametrize("scores, expected", [

@@ -12,10 +12,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-from acbook.experiments import integrity
-from acbook.experiments.artifacts import _read_raw, read_json
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve
+from acbook.experiments.store import integrity
+from acbook.experiments.store import _read_raw, read_json
 
 from conftest import FAKE
 from killing import TESTS, wait_until
@@ -28,7 +28,7 @@ EDITED = dict(LONG, algo=dict(LONG["algo"], actor_lr=0.02))   # another spec has
 HOOK = '''
 import os, time
 if os.environ.get("ACBOOK_TEST_MOVE_PAUSED"):
-    import acbook.experiments.runner as runner
+    import acbook.experiments.run as runner
     move = runner._move_aside
     def paused(run_dir):
         open(os.environ["ACBOOK_TEST_MOVE_PAUSED"], "w").close()

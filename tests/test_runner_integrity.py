@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 from acbook.cli import main
-from acbook.experiments import aggregate
-from acbook.experiments.artifacts import DamagedFile, ResultsWriteError, atomic_write, git_state, read_json
-from acbook.experiments.runner import run_seed
+from acbook.experiments import stats as aggregate
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve
+from acbook.experiments.store import DamagedFile, ResultsWriteError, atomic_write, git_state, read_json
 
 from conftest import FAKE
 from inproc import run_cli
@@ -178,7 +178,7 @@ def test_inexact_resume_is_refused_with_the_way_out(tmp_path, register_fake, env
     r = run_seed(smoke(spec_dict), 0, profile="smoke", results=tmp_path)
     assert r.status == "failed" and (Path(r.run_dir) / "ckpt" / "last.pt").exists()
     register_fake.nan_at = None
-    from acbook.experiments.runner import RunConflict
+    from acbook.experiments.run import RunConflict
 
     with pytest.raises(RunConflict, match=why):
         run_seed(smoke(spec_dict), 0, profile="smoke", results=tmp_path)
@@ -206,7 +206,7 @@ def test_dirty_counts_untracked_files_under_the_package_and_specs(tmp_path):
 
 
 def test_provenance_keeps_the_code_state_this_process_loaded(monkeypatch):
-    from acbook.experiments import artifacts
+    from acbook.experiments import store as artifacts
 
     calls = []
     monkeypatch.setattr(artifacts, "git_state", lambda repo: calls.append(repo) or {"commit": f"c{len(calls)}"})
@@ -228,7 +228,7 @@ def test_provenance_records_the_device_the_run_used(tmp_path):
 def test_device_info_names_a_gpu():
     import torch
 
-    from acbook.experiments.artifacts import device_info
+    from acbook.experiments.store import device_info
 
     assert device_info("cpu") == {"type": "cpu"}
     if torch.cuda.is_available():

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from acbook.experiments.artifacts import read_csv, read_json
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve
+from acbook.experiments.store import read_csv, read_json
 
 from conftest import FAKE
 from killing import group_pids, holders, start, wait_group_gone, wait_until

@@ -6,9 +6,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from acbook.experiments.artifacts import read_csv, read_json
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve, resolve_all
+from acbook.experiments.store import read_csv, read_json
 from killing import run_and_kill
 
 ROOT = Path(__file__).parent.parent

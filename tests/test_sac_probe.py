@@ -5,10 +5,10 @@ import gymnasium as gym
 import torch
 import yaml
 
-from acbook.experiments.aggregate import load_runs
-from acbook.experiments.artifacts import read_csv, read_json
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import parse_spec, resolve
+from acbook.experiments.stats import load_runs
+from acbook.experiments.store import read_csv, read_json
 from acbook.learners import sac as sac_module
 from acbook.learners.rng import derived_seed, generator
 from acbook.learners.sac import SAC, q_probe

@@ -5,9 +5,9 @@ its recorded overrides, so it is current until the spec changes, not stale for i
 import json
 
 from acbook.book.report import stale_runs
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve, set_variant_name
-from acbook.experiments.staleness import stale_results, why_stale
+from acbook.experiments.store.staleness import stale_results, why_stale
 
 from test_runner import SPEC, write_spec
 

@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 import torch
 
-from acbook.experiments import checkpoint
-from acbook.experiments.artifacts import read_json, write_json
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import checkpoint
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve
+from acbook.experiments.store import read_json, write_json
 from acbook.paths import repo_root
 
 from inproc import run_cli
@@ -410,7 +410,7 @@ def test_a_bad_learner_flag_is_one_line_and_touches_no_run_folder(tmp_path, lear
 
 
 def test_the_contract_checked_is_the_protocols():
-    from acbook.experiments.algos import _CONTRACT
+    from acbook.experiments.spec.algos import _CONTRACT
     from acbook.learners.base import Learner
 
     assert list(_CONTRACT) == [n for n, v in vars(Learner).items() if callable(v) and not n.startswith("_")]
@@ -437,7 +437,7 @@ def test_no_committed_spec_hashes_differently():
     agrees with every committed run.json."""
     import math
 
-    from acbook.experiments.catalog import load_all
+    from acbook.experiments.spec.catalog import load_all
 
     specs, _ = load_all(repo_root() / "specs")
     assert specs

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from acbook.experiments.spec import load_spec, resolve
-from acbook.experiments.staleness import run_json_files, stale_results
+from acbook.experiments.store.staleness import run_json_files, stale_results
 
 ROOT = Path(__file__).resolve().parents[1]
 PREFIX = 100_000   # env steps re-run of a longer committed run (a Hopper PPO run: about 1.5 min)

@@ -6,9 +6,9 @@ import pytest
 import torch
 import yaml
 
-from acbook.experiments.artifacts import read_json
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import SpecError, parse_spec, resolve
+from acbook.experiments.store import read_json
 from acbook.learners.ppo import PPO, advantage_stats
 
 torch.set_num_threads(1)
@@ -39,7 +39,8 @@ def test_warm_start_copies_the_critic_and_the_statistics_and_nothing_else(tmp_pa
     warm = resolve(spec_file(LAG), "smoke")
     learner = PPO(warm, 0)
     fresh = PPO(warm, 0)
-    from acbook.experiments import checkpoint, warm as warm_mod
+    from acbook.experiments.run import checkpoint
+    from acbook.experiments.run import warm as warm_mod
 
     state = checkpoint.load(tmp_path / "warm-test" / "short" / "baseline" / "seed=0" / "ckpt")["learner"]
     learner.warm_start(state, ["critic", "normalization"])
@@ -93,7 +94,7 @@ def test_advantage_stats_count_the_raw_advantages_of_the_valid_steps():
 
 
 def test_verify_reruns_a_warm_started_seed_from_the_same_source(tmp_path):
-    from acbook.experiments.verify import verify
+    from acbook.experiments.store.verify import verify
 
     run_seed(resolve(spec_file(), "short"), 0, profile="short", results=tmp_path, progress=False)
     lag = spec_file(LAG)

@@ -119,12 +119,11 @@ def rendering(spec_id: str, profile: str, variant: str = "baseline", seed: int =
 
     from IPython.display import HTML, Markdown
 
-    from acbook.experiments.layout import RunPath
+    from acbook.experiments.store.layout import RunPath
 
     name = RunPath(spec_id, profile, variant, seed, Path()).name
     try:
-        from acbook.experiments import integrity
-        from acbook.experiments.artifacts import read_json
+        from acbook.experiments.store import integrity, read_json
         from acbook.paths import results_dir
 
         run_dir = RunPath(spec_id, profile, variant, seed, Path(results if results is not None else results_dir())).dir

@@ -18,10 +18,10 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from acbook.experiments.aggregate import load_runs
-from acbook.experiments.layout import RunPath, seed_folder
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import BASELINE, PROFILES, SpecFile, load_spec, resolve
+from acbook.experiments.stats import load_runs
+from acbook.experiments.store.layout import RunPath, seed_folder
 from acbook.experiments.sweep import sweep
 from acbook.paths import results_dir, specs_dir
 
@@ -158,7 +158,7 @@ def policy_so_far(e: Evidence, p: SeedProgress):
     (``acbook handoff``; checked against the run as a resume checks it); None when it has neither.
     Read-only, like :func:`evidence_so_far`. See chapter 11."""
     from acbook import policy
-    from acbook.experiments import handoff
+    from acbook.experiments.run import handoff
 
     if p.finished and (p.run_dir / policy.FILE).is_file():
         return policy.load(p.run_dir / policy.FILE), p.env_steps, "policy file"

@@ -27,10 +27,10 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from acbook.experiments.aggregate import load_runs
-from acbook.experiments.layout import SEED_GLOB, RunPath
 from acbook.experiments.spec import SpecError, load_spec, resolve
-from acbook.experiments.staleness import why_stale
+from acbook.experiments.stats import load_runs
+from acbook.experiments.store.layout import SEED_GLOB, RunPath
+from acbook.experiments.store.staleness import why_stale
 from acbook.paths import checkout_root, from_root, repo_root, results_dir
 
 

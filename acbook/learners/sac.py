@@ -211,7 +211,7 @@ class SAC(LearnerBase):
 
     def replay(self, actions: torch.Tensor | None) -> None:
         """Step the fresh env with the actions a run took ([T, num_envs, act_dim]) and store each
-        step: the buffer and the env as that run left them (a handoff, `acbook.experiments.handoff`)."""
+        step: the buffer and the env as that run left them (a handoff, `acbook.experiments.run.handoff`)."""
         for a in () if actions is None else actions:
             obs = self.loop.obs
             s = self.loop.step(a)

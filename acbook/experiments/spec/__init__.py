@@ -1,4 +1,6 @@
-"""Declarative experiment specs: a YAML file becomes a validated, hashable `Spec`.
+"""Stage 1 of the pipeline, spec: a YAML file becomes a validated, hashable `Spec`. Its parts:
+`algos` (the registry: each `algo.name` with its config and learner class) and `catalog` (the
+specs of a project, by id).
 
 A spec file holds one experiment (env, algo, network, train, eval, seeds) plus named
 `profiles` (budgets: smoke, short, full) and `variants` (ablations), both given as
@@ -39,7 +41,7 @@ from pydantic_core import PydanticCustomError
 
 from acbook.configs import (_NUMERIC_STR, NAME_MAX, RESERVED_NAMES, Bool, Config, EnvConfig, NetworkConfig, PosInt,
                             Seed)
-from acbook.experiments.algos import ALGOS, AlgoSpec
+from acbook.experiments.spec.algos import ALGOS, AlgoSpec
 
 PROFILES = ("smoke", "short", "full")   # the budgets every spec has: seconds (CI), minutes, the lecture's
 

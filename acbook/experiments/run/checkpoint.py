@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from acbook.experiments.artifacts import DamagedFile, ResultsWriteError, atomic_write, file_mode
+from acbook.experiments.store import DamagedFile, ResultsWriteError, atomic_write, file_mode
 
 LAST = "last.pt"
 CHUNK = 16 << 20   # bytes moved per read or write

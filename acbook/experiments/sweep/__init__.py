@@ -1,6 +1,7 @@
-"""Sweeps: every variant (baseline included) x seed of a spec, on a process pool or on Ray.
+"""Stage 4 of the pipeline, sweep: every variant (baseline included) x seed of a spec, on a process
+pool (`workers`) or on Ray (`ray_backend`).
 
-Each job is `runner.run_seed`, so finished seeds are skipped and killed ones resume. Every
+Each job is `acbook.experiments.run.run_seed`, so finished seeds are skipped and killed ones resume. Every
 run dir is checked before anything starts: a sweep that would overwrite results of a
 different spec or learner does not start at all; a seed whose run.json is damaged fails alone.
 SIGINT/SIGTERM stop the sweep (`workers`); a worker killed by the OS fails only its own seed.
@@ -12,10 +13,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from acbook.experiments import signals
-from acbook.experiments.artifacts import DamagedFile
-from acbook.experiments.runner import RunBusy, RunResult, check_run_dir, mark_dead, run_dir_for, run_seed
+from acbook.experiments.run import signals
+from acbook.experiments.run import RunBusy, RunResult, check_run_dir, mark_dead, run_dir_for, run_seed
 from acbook.experiments.spec import Spec, SpecFile, resolve, set_variant_name
+from acbook.experiments.store import DamagedFile
 from acbook.paths import results_dir
 
 
@@ -91,7 +92,7 @@ def sweep(spec_file: SpecFile, profile: str = "smoke", *, jobs: int = 1, backend
     if backend == "process":
         done = _sweep_process([args[i] for i in keep], jobs)
     elif backend == "ray":
-        from acbook.experiments.ray_backend import sweep_ray
+        from acbook.experiments.sweep.ray_backend import sweep_ray
 
         done = sweep_ray([args[i] for i in keep], jobs, address, ray_init or {}, _job, _report)
     else:
@@ -117,7 +118,7 @@ def _sweep_process(args: list[tuple], jobs: int) -> list[RunResult | None]:
                 break
             _report(out[i])
         return out
-    from acbook.experiments.workers import run_pool
+    from acbook.experiments.sweep.workers import run_pool
 
     def dead(i: int, why: str) -> RunResult:
         spec, seed, profile, variant, results = args[i][:5]

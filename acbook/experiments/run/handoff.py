@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from acbook.experiments import checkpoint
-from acbook.experiments.artifacts import DamagedFile, atomic_write, now, read_json, write_json
+import acbook.experiments.run.checkpoint as checkpoint
+from acbook.experiments.store import DamagedFile, atomic_write, now, read_json, write_json
 
 DIR, INFO = "handoff", "handoff.json"
 _REPLAYED = {"kind": "replayed"}   # the env snapshot of a handoff: rebuilt by replaying the actions

@@ -2,7 +2,7 @@
 
 :class:`RunPath` builds that folder from its four names and reads them back from it; every part
 of acbook that makes or takes apart a run's path goes through it. What a run folder holds:
-:mod:`acbook.experiments.artifacts`. See specs/README.md.
+:mod:`acbook.experiments.store`. See specs/README.md.
 """
 
 from __future__ import annotations

@@ -11,9 +11,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from acbook.experiments import checkpoint, integrity
-from acbook.experiments.artifacts import DamagedFile, read_json
-from acbook.experiments.layout import RunPath
+import acbook.experiments.run.checkpoint as checkpoint
+
+from acbook.experiments.store import integrity
+from acbook.experiments.store import DamagedFile, read_json
+from acbook.experiments.store.layout import RunPath
 
 __all__ = ["source_dir", "apply"]
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from acbook.experiments.artifacts import DamagedFile, read_json
-from acbook.experiments.layout import RunPath
+from acbook.experiments.store import DamagedFile, read_json
+from acbook.experiments.store.layout import RunPath
 
 RESULT_FILES = ("spec.yaml", "episodes.csv", "evals.csv", "updates.csv", "probes.csv", "policy.pt")   # acbook.policy.FILE
 RENDER_DIR, RENDER_INFO = "render", "render.json"   # acbook.render's folder in a run dir

@@ -1,4 +1,4 @@
-"""Aggregate results across seeds: IQM with stratified-bootstrap CIs, learning curves on a
+"""Stage 5 of the pipeline, stats: results aggregated across seeds: IQM with stratified-bootstrap CIs, learning curves on a
 common grid of env steps or wall-clock seconds, and the probability of improvement over the baseline.
 
 Following Agarwal et al. (2021), "Deep RL at the Edge of the Statistical Precipice": report
@@ -13,9 +13,9 @@ from typing import Callable
 
 import numpy as np
 
-from acbook.experiments import integrity
-from acbook.experiments.artifacts import read_csv, read_json
-from acbook.experiments.layout import RunPath, seed_of
+from acbook.experiments.store import integrity
+from acbook.experiments.store import read_csv, read_json
+from acbook.experiments.store.layout import RunPath, seed_of
 from acbook.paths import results_dir
 
 

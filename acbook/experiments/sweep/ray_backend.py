@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from acbook.experiments import signals
+from acbook.experiments.run import signals
 from acbook.experiments.spec import Spec
 
 

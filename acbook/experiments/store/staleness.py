@@ -9,11 +9,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from acbook.experiments import integrity
-from acbook.experiments.artifacts import DamagedFile, _git, read_json
-from acbook.experiments.catalog import load_all
-from acbook.experiments.layout import RunPath, seed_of
 from acbook.experiments.spec import BASELINE, SpecError, resolve, set_variant_name
+from acbook.experiments.spec.catalog import load_all
+from acbook.experiments.store import integrity
+from acbook.experiments.store import DamagedFile, _git, read_json
+from acbook.experiments.store.layout import RunPath, seed_of
 
 
 def _tracked_run_jsons(root: Path) -> list[Path] | None:

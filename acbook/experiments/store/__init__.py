@@ -1,7 +1,10 @@
-"""Result artifacts: atomic writes, run.json provenance, CSV logs.
+"""Stage 3 of the pipeline, store: the files a run leaves, written atomically, with run.json
+provenance and CSV logs. Its parts: `layout` (the one `RunPath` of the results folders), `integrity`
+(checksums of a finished seed), `staleness` (results that no longer match their spec or learner) and
+`verify` (a committed seed re-run and compared).
 
 A run directory `results/<spec-id>/<profile>/<variant>/seed=<k>/` (its path:
-:mod:`acbook.experiments.layout`) holds `spec.yaml` (the resolved spec), `run.json` (status and
+:mod:`acbook.experiments.store.layout`) holds `spec.yaml` (the resolved spec), `run.json` (status and
 provenance), `episodes.csv`, `evals.csv`, `updates.csv`, `ckpt/` (checkpoints, never committed)
 and, once `acbook render` drew the final policy, `render/` (see :mod:`acbook.render`). See
 specs/README.md.

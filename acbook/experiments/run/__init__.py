@@ -1,11 +1,14 @@
-"""Run one seed of a resolved spec: train, log, evaluate, checkpoint, resume. See specs/README.md.
+"""Stage 2 of the pipeline, run: one seed of a resolved spec trained, logged, evaluated,
+checkpointed and resumed (`run_seed`). Its parts: `checkpoint` (the files a resume reads), `warm`
+(a run that starts from another's weights), `signals` (SIGINT/SIGTERM as a clean stop) and `handoff`
+(a checkpoint small enough to commit, so another machine resumes). See specs/README.md.
 
 The learner contract (chapter 8; `acbook.learners.base` holds it as a Protocol):
 `Learner(spec, seed)` with `env_steps`, `updates`, `update() -> dict[str, float]`,
 `pop_episodes() -> list[dict]`, `evaluate(episodes, deterministic) -> list[float]`,
 `state_dict()` (small state only: it must not deep-copy large buffers), `load_state_dict(d)`,
 `close()`, and optionally `arrays() -> dict[str, torch.Tensor]`: large preallocated tensors that
-the checkpoint saves each to its own file and restores in place (`acbook.experiments.checkpoint`),
+the checkpoint saves each to its own file and restores in place (`acbook.experiments.run.checkpoint`),
 and optionally a class attribute `LOGS` (names of extra CSVs) with `pop_logs() -> {name: [rows]}`,
 whose rows go to `<name>.csv` in the run dir after each update.
 `update()` raises FloatingPointError when a loss of that update is not finite.
@@ -30,12 +33,13 @@ from pathlib import Path
 from typing import Any
 
 from acbook import policy
-from acbook.experiments import checkpoint, handoff, integrity, signals, warm
-from acbook.experiments.algos import ALGORITHMS, class_path, learner_class
-from acbook.experiments.layout import RunPath
-from acbook.experiments.artifacts import (CsvLog, DamagedFile, ResultsWriteError, atomic_write_text,
-                                          clean_temp_files, device_info, now, provenance, read_json, write_json)
+from acbook.experiments.run import checkpoint, handoff, signals, warm
 from acbook.experiments.spec import Spec
+from acbook.experiments.spec.algos import ALGORITHMS, class_path, learner_class
+from acbook.experiments.store import (CsvLog, DamagedFile, ResultsWriteError, atomic_write_text,
+                                      clean_temp_files, device_info, now, provenance, read_json, write_json)
+from acbook.experiments.store import integrity
+from acbook.experiments.store.layout import RunPath
 from acbook.paths import results_dir
 
 CKPT = "ckpt/last.pt"
@@ -490,7 +494,7 @@ def _loop(lrn, spec: Spec, state, logs, ckpt_dir, spec_hash, progress, desc, sto
     finally:
         bar.close()
     if last_eval is None:  # resumed at the very end: the last eval row is on disk
-        from acbook.experiments.artifacts import read_csv
+        from acbook.experiments.store import read_csv
 
         rows = read_csv(logs["evals"].path)
         last_eval = rows[-1]["mean_return"] if rows else None

@@ -7,7 +7,8 @@ cell for cell except its timing columns. The first difference is named by file a
 ``max_steps`` re-runs only a prefix of a long run: the rerun stops after the first update that
 reaches that many env steps, and its logs must equal the first rows of the committed ones. A run
 that was resumed only approximately (EnvPool envs: see :mod:`acbook.envs`; a handoff
-whose replay was not exact: :mod:`acbook.experiments.handoff`) is compared only up to that resume. See specs/README.md.
+whose replay was not exact: :mod:`acbook.experiments.run.handoff`) is compared only up to that
+resume. See specs/README.md.
 """
 
 from __future__ import annotations
@@ -21,12 +22,12 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from acbook.experiments import integrity
-from acbook.experiments.artifacts import _read_raw, read_csv, read_json
-from acbook.experiments.layout import SEED_GLOB, RunPath, seed_of
-from acbook.experiments.runner import run_seed
+from acbook.experiments.run import run_seed
 from acbook.experiments.spec import SpecFile, resolve
-from acbook.experiments.staleness import why_stale
+from acbook.experiments.store import integrity
+from acbook.experiments.store import _read_raw, read_csv, read_json
+from acbook.experiments.store.layout import SEED_GLOB, RunPath, seed_of
+from acbook.experiments.store.staleness import why_stale
 from acbook.kernels import cpu_kernels, native_bfloat16
 
 BYTE_EXACT = ("episodes.csv", "evals.csv")
@@ -218,7 +219,7 @@ def _rounding_verdict(committed: Path, fresh: Path, horizon: int, diff: str, the
 
 def _copy_warm_source(committed: Path, spec, seed: int, scratch: Path) -> str | None:
     """Copy a warm-started run's source (with its final checkpoint) into the scratch root."""
-    from acbook.experiments import warm
+    from acbook.experiments.run import warm
 
     src = warm.source_dir(committed, spec, seed)
     if not (src / "ckpt" / "last.pt").is_file():

@@ -15,8 +15,7 @@ import time
 from multiprocessing import connection, get_context
 from typing import Callable
 
-from acbook.experiments import signals
-from acbook.experiments.runner import RunResult
+from acbook.experiments.run import RunResult, signals
 
 GRACE_S = 60.0    # how long interrupted workers may take to checkpoint before they are killed
 
@@ -28,7 +27,7 @@ def _context():
 
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = get_context("forkserver")
-        ctx.set_forkserver_preload(["torch", "acbook.experiments.runner", "acbook.experiments.sweep"])
+        ctx.set_forkserver_preload(["torch", "acbook.experiments.run", "acbook.experiments.sweep"])
         return ctx
     return get_context("spawn")
 
