@@ -94,3 +94,27 @@ def test_probe_every_zero_keeps_the_hash_of_runs_made_before_it():
     recorded = read_json(results_dir() / "sac-humanoid" / "short" / "baseline" / "seed=0" / "run.json")["spec_hash"]
     assert humanoid.content_hash() == recorded
     assert spec(probe_every=30).content_hash() != spec().content_hash()
+
+
+def test_verify_compares_probes_csv_too(tmp_path, monkeypatch):
+    """`acbook verify` checks a learner's own logs as it checks updates.csv. The probe leaves the
+    training run alone (above), so a rerun whose probe looks 5 steps further differs in probes.csv
+    alone: before, verify called it identical."""
+    from acbook.experiments.spec import load_spec
+    from acbook.experiments.store.verify import verify_seed
+
+    monkeypatch.setattr(sac_module, "PROBE_HORIZON", 20)
+    d = yaml.safe_load(yaml.safe_dump(spec(total=420, probe_every=100).model_dump(mode="json")))   # 2 episodes
+    d["profiles"], d["eval"]["every_steps"] = {"smoke": {}, "short": {}, "full": {}}, 210
+    (tmp_path / "specs").mkdir()
+    (tmp_path / "specs" / "test-sac-probe.yaml").write_text(yaml.safe_dump(d))
+    spec_file = load_spec(tmp_path / "specs" / "test-sac-probe.yaml")
+    results = tmp_path / "results"
+    assert run_seed(resolve(spec_file, "smoke"), 0, profile="smoke", results=results, progress=False).status == "finished"
+
+    v = verify_seed(spec_file, "smoke", "baseline", 0, results, tmp_path / "scratch1")
+    assert v.same and v.identical and v.detail.endswith("; probes.csv identical"), v.detail
+    monkeypatch.setattr(sac_module, "PROBE_HORIZON", 25)
+    v = verify_seed(spec_file, "smoke", "baseline", 0, results, tmp_path / "scratch2")
+    committed = results / "test-sac-probe" / "smoke" / "baseline" / "seed=0" / "probes.csv"
+    assert not v.same and v.detail.startswith(f"{committed}: line 2 differs in column 'soft_return'"), v.detail

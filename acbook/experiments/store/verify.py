@@ -2,7 +2,8 @@
 
 Each sampled seed is run again in a temporary results root with the current code and spec;
 `episodes.csv` and `evals.csv` must match the committed files byte for byte, and `updates.csv`
-cell for cell except its timing columns. The first difference is named by file and row.
+and a learner's own logs (SAC's `probes.csv`) cell for cell except the timing columns. The first
+difference is named by file and row.
 
 ``max_steps`` re-runs only a prefix of a long run: the rerun stops after the first update that
 reaches that many env steps, and its logs must equal the first rows of the committed ones. A run
@@ -93,6 +94,13 @@ def first_difference(committed: Path, fresh: Path, prefix: bool = False) -> str 
     return None if same else f"{committed}: {len(ra)} rows committed, {len(rb)} in the rerun"
 
 
+def learner_logs(info: dict) -> list[str]:
+    """The learner's own CSVs a committed run wrote (``LOGS``, such as SAC's probes.csv): those its
+    run.json checksums name besides the runner's three."""
+    return sorted(n for n in info.get("checksums", {}) if n.endswith(".csv") and "/" not in n
+                  and n not in (*BYTE_EXACT, "updates.csv"))
+
+
 def rounding_horizon(spec, committed: Path) -> int:
     """Env steps over which a rerun on other CPU kernels must agree to float rounding: to the
     first logged update (an on-policy run), or to the end of the random steps (an off-policy one)."""
@@ -108,12 +116,13 @@ def _numbers(cell: str) -> list[float] | None:
         return None
 
 
-def within_rounding(committed: Path, fresh: Path, horizon: int, rtol: float = ROUNDING_RTOL) -> tuple[str | None, float]:
-    """(None, the largest relative difference) if every row of the three logs up to env step
-    ``horizon`` agrees with the rerun's to ``rtol`` (text cells exactly, timing columns aside);
-    else (where they first differ, that difference)."""
+def within_rounding(committed: Path, fresh: Path, horizon: int, rtol: float = ROUNDING_RTOL,
+                    extra: tuple[str, ...] = ()) -> tuple[str | None, float]:
+    """(None, the largest relative difference) if every row of the three logs (and the ``extra``
+    ones) up to env step ``horizon`` agrees with the rerun's to ``rtol`` (text cells exactly, timing
+    columns aside); else (where they first differ, that difference)."""
     worst = 0.0
-    for name in ("episodes.csv", "evals.csv", "updates.csv"):
+    for name in ("episodes.csv", "evals.csv", "updates.csv", *extra):
         (ha, ra), (hb, rb) = _read_raw(committed / name), _read_raw(fresh / name)
         if ha != hb:
             return f"{committed / name}: header differs: committed {ha}, rerun {hb}", math.inf
@@ -182,16 +191,20 @@ def verify_seed(spec_file: SpecFile, profile: str, variant: str, seed: int, resu
         return Verdict(str(committed), False, f"the rerun ended {r.status}: {r.error}")
     fresh = Path(r.run_dir)
     what = "" if stop is None else f"the first {r.env_steps:,} env steps: "
-    for name in (*BYTE_EXACT, "updates.csv"):
+    extra = tuple(learner_logs(info))
+    for name in (*BYTE_EXACT, "updates.csv", *extra):
         if not (committed / name).is_file():
             return Verdict(str(committed), False, f"{committed / name} is missing")
+        if not (fresh / name).is_file():
+            return Verdict(str(committed), False, f"the rerun wrote no {name}, which the committed run has")
         diff = first_difference(committed / name, fresh / name, prefix=stop is not None)
         if diff and same_kernels:
             return Verdict(str(committed), False, diff)
         if diff:
-            return _rounding_verdict(committed, fresh, min(horizon, r.env_steps), diff, then, here)
+            return _rounding_verdict(committed, fresh, min(horizon, r.env_steps), diff, then, here, extra)
+    also = "".join(f"; {n} identical" for n in extra)
     return Verdict(str(committed), True, f"{what}episodes.csv, evals.csv identical; updates.csv identical "
-                                         f"except {', '.join(TIMING_COLUMNS)}")
+                                         f"except {', '.join(TIMING_COLUMNS)}{also}")
 
 
 def emulates_bfloat16(spec) -> bool:
@@ -206,9 +219,10 @@ def _kernel_names(kernels: list | None) -> str:
                          k["bfloat16_native"] else "") for k in kernels)
 
 
-def _rounding_verdict(committed: Path, fresh: Path, horizon: int, diff: str, then, here) -> Verdict:
+def _rounding_verdict(committed: Path, fresh: Path, horizon: int, diff: str, then, here,
+                      extra: tuple[str, ...] = ()) -> Verdict:
     """The verdict on a rerun on other (or unrecorded) CPU kernels whose bytes differ."""
-    why, worst = within_rounding(committed, fresh, horizon)
+    why, worst = within_rounding(committed, fresh, horizon, extra=extra)
     kernels = f"CPU kernels of the committed run: {_kernel_names(then)}; here: {_kernel_names([here])}"
     if why:
         return Verdict(str(committed), False, f"{why} ({kernels}; the first byte difference: {diff})")
