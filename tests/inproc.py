@@ -41,8 +41,6 @@ def run_cli(*args, cwd: Path, env: dict[str, str | None] | None = None) -> subpr
             contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
             code = main(argv)
-        except SystemExit as e:   # argparse: --help, --version, a bad flag
-            code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-            if not isinstance(e.code, int) and e.code is not None:
-                print(e.code, file=err)
+        except SystemExit as e:   # argparse: --help, --version, a bad flag (its message already on stderr)
+            code = 0 if e.code is None else e.code
     return subprocess.CompletedProcess(["acbook", *argv], code, out.getvalue(), err.getvalue())

@@ -23,8 +23,7 @@ from acbook.experiments.run import checkpoint
 from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve
 from acbook.experiments.stats import load_runs
-from acbook.experiments.store import integrity
-from acbook.experiments.store import read_json
+from acbook.experiments.store import read_json, integrity
 from acbook.experiments.store.staleness import stale_results
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,8 +14,7 @@ from pathlib import Path
 
 from acbook.experiments.run import run_seed
 from acbook.experiments.spec import load_spec, resolve
-from acbook.experiments.store import integrity
-from acbook.experiments.store import _read_raw, read_json
+from acbook.experiments.store import _read_raw, read_json, integrity
 
 from conftest import FAKE
 from killing import TESTS, wait_until

@@ -13,8 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from acbook.experiments.store import integrity
-from acbook.experiments.store import read_csv, read_json
+from acbook.experiments.store import read_csv, read_json, integrity
 from acbook.experiments.store.layout import RunPath, seed_of
 from acbook.paths import results_dir
 

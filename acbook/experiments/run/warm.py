@@ -13,8 +13,7 @@ from pathlib import Path
 
 import acbook.experiments.run.checkpoint as checkpoint
 
-from acbook.experiments.store import integrity
-from acbook.experiments.store import DamagedFile, read_json
+from acbook.experiments.store import DamagedFile, read_json, integrity
 from acbook.experiments.store.layout import RunPath
 
 __all__ = ["source_dir", "apply"]

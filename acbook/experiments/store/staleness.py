@@ -11,8 +11,7 @@ from typing import Any
 
 from acbook.experiments.spec import BASELINE, SpecError, resolve, set_variant_name
 from acbook.experiments.spec.catalog import load_all
-from acbook.experiments.store import integrity
-from acbook.experiments.store import DamagedFile, _git, read_json
+from acbook.experiments.store import DamagedFile, _git, read_json, integrity
 from acbook.experiments.store.layout import RunPath, seed_of
 
 

@@ -25,8 +25,7 @@ from pathlib import Path
 
 from acbook.experiments.run import run_seed
 from acbook.experiments.spec import SpecFile, resolve
-from acbook.experiments.store import integrity
-from acbook.experiments.store import _read_raw, read_csv, read_json
+from acbook.experiments.store import _read_raw, read_csv, read_json, integrity
 from acbook.experiments.store.layout import SEED_GLOB, RunPath, seed_of
 from acbook.experiments.store.staleness import why_stale
 from acbook.kernels import cpu_kernels, native_bfloat16
