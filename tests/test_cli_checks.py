@@ -62,6 +62,7 @@ def stale_fake_results(project):
     write_spec(project.parent.parent, dict(SPEC, variants={"fast": {"algo.actor_lr": 0.02}}, report=str(REPORT)))
 
 
+@pytest.mark.slow    # two papermill reports: test_cli.py's report test stays in the fast tier
 def test_report_refuses_stale_results_unless_allowed_and_then_says_so(project, capsys):
     pytest.importorskip("papermill")
     write_spec(project.parent.parent, dict(SPEC, report=str(REPORT)))
@@ -84,6 +85,7 @@ def test_report_refuses_stale_results_unless_allowed_and_then_says_so(project, c
     assert csv[2].startswith("fast,") and csv[2].endswith(",0 1")
 
 
+@pytest.mark.slow    # another papermill report
 def test_report_resolves_its_notebook_against_the_project_root(project, capsys):
     pytest.importorskip("papermill")
     root = project.parent.parent

@@ -102,6 +102,7 @@ def test_ctrl_c_leaves_the_previous_report_and_exits_130_in_one_line(project, pr
     assert group_pids(proc.pid) == []            # no kernel left behind
 
 
+@pytest.mark.slow    # a papermill kernel killed mid-run: the fast tier keeps the Ctrl-C case above
 def test_a_killed_report_leaves_the_previous_one_and_the_next_removes_its_staging(project):
     runs = project / "results" / "fake-test" / "smoke"
     first = report(project)

@@ -28,6 +28,7 @@ def copy_runs(results: Path) -> None:
                             ignore=shutil.ignore_patterns("ckpt"))
 
 
+@pytest.mark.slow    # the real report notebook, executed: test_cli.py's report test stays fast
 def test_report_notebook_writes_figures_and_the_executed_notebook(tmp_path, monkeypatch, capsys):
     pytest.importorskip("papermill")
     nbformat = pytest.importorskip("nbformat")

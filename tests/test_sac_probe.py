@@ -2,6 +2,7 @@
 leaves the training run alone, and the runner's probes.csv beside updates.csv."""
 
 import gymnasium as gym
+import pytest
 import torch
 import yaml
 
@@ -96,6 +97,7 @@ def test_probe_every_zero_keeps_the_hash_of_runs_made_before_it():
     assert spec(probe_every=30).content_hash() != spec().content_hash()
 
 
+@pytest.mark.slow    # a verify re-run: the fast tier keeps one verify canary
 def test_verify_compares_probes_csv_too(tmp_path, monkeypatch):
     """`acbook verify` checks a learner's own logs as it checks updates.csv. The probe leaves the
     training run alone (above), so a rerun whose probe looks 5 steps further differs in probes.csv
